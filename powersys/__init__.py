@@ -1,0 +1,3 @@
+"""powersys: SMIB + TCSC + wind-farm stability toolkit built on torch (and torchanfis)."""
+
+__all__: list[str] = []
