@@ -1,0 +1,680 @@
+"""Eigen-analysis of linearised systems: modes, damping, frequency and participation factors.
+
+Given state matrices ``A`` of shape ``(..., n, n)`` (any leading batch shape, e.g. GA individuals
+x operating points), :func:`modal_analysis` returns every mode with its damping ratio, frequency,
+right and left eigenvectors and participation factors naming the states, and picks the
+electromechanical (EM) mode by the participation of the rotor angle and speed states.
+
+Conventions (see ``docs/modal.md``):
+
+- ``A = V diag(lambda) W`` with the right eigenvectors ``V`` as columns, the left eigenvectors
+  ``W`` as rows and ``W = V^{-1}`` (Kundur 1994, section 12.2: ``Phi`` and ``Psi = Phi^{-1}``).
+- Modes are sorted by real part descending (least stable first); equal real parts by ``|Im|``
+  descending; a conjugate pair is adjacent with the positive imaginary part first.
+- Damping ratio ``zeta = -sigma / |lambda|`` (1 for a negative real eigenvalue, -1 for a positive
+  one, 0 for ``lambda = 0`` and for every eigenvalue on the imaginary axis).
+- Participation ``p_ki = |v_ki w_ik| / sum_j |v_ji w_ij|`` (magnitude form of the participation
+  factors of Perez-Arriaga, Verghese & Schweppe 1982): each mode's column sums to 1.
+
+Everything is pure torch and differentiable where it makes sense: :func:`damping_ratio` and
+:func:`min_damping` are meant for objectives; ``ModalResult.em_damping`` keeps the autograd graph
+of ``A`` (the EM *choice* is discrete).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = [
+    "ModalResult",
+    "modal_analysis",
+    "damping_ratio",
+    "min_damping",
+    "plot_s_plane",
+]
+
+logger = logging.getLogger(__name__)
+
+Index = int | tuple[int, ...] | None
+
+
+# --------------------------------------------------------------------------------------------
+# differentiable helpers
+# --------------------------------------------------------------------------------------------
+def _as_complex(eigs: Any, name: str) -> torch.Tensor:
+    if isinstance(eigs, np.ndarray) or not isinstance(eigs, torch.Tensor):
+        eigs = torch.as_tensor(np.asarray(eigs))
+    if eigs.dtype == torch.bool:
+        raise TypeError(f"{name} must be a complex or real floating tensor, got dtype bool")
+    if not (eigs.is_complex() or eigs.is_floating_point()):
+        eigs = eigs.to(torch.get_default_dtype())
+    if not eigs.is_complex():
+        eigs = torch.complex(eigs, torch.zeros_like(eigs))
+    if eigs.ndim < 1:
+        raise ValueError(f"{name} must have shape (..., n), got a scalar")
+    return eigs
+
+
+def damping_ratio(eigs: torch.Tensor, zero_tol: float = 0.0) -> torch.Tensor:
+    """Damping ratio ``zeta = -Re(lambda) / |lambda|`` of each eigenvalue, differentiably.
+
+    Parameters
+    ----------
+    eigs : torch.Tensor, shape (..., n), complex (a real tensor is read as real eigenvalues)
+        Eigenvalues.
+    zero_tol : float, default 0.0
+        Eigenvalues with ``|lambda| <= zero_tol`` get ``zeta = 0`` (a zero eigenvalue is
+        marginally stable; ``zeta = 0`` continues the value on the imaginary axis). Raise it to
+        e.g. ``1e-6`` in float32 to stop rounding noise around a structural zero eigenvalue from
+        reading as any value in [-1, 1].
+
+    Returns
+    -------
+    torch.Tensor, shape (..., n), real dtype of ``eigs``
+        ``zeta`` in [-1, 1]: 1 for negative real, -1 for positive real eigenvalues, 0 on the
+        imaginary axis and at the origin. Never NaN; the gradient is finite everywhere (zero
+        at the origin).
+    """
+    lam = _as_complex(eigs, "eigs")
+    if not (zero_tol >= 0 and math.isfinite(zero_tol)):
+        raise ValueError(f"zero_tol must be a finite non-negative number, got {zero_tol!r}")
+    mag = torch.abs(lam)
+    nonzero = mag > zero_tol
+    safe = torch.where(nonzero, mag, torch.ones_like(mag))  # double-where: no 0/0 in backward
+    return torch.where(nonzero, -lam.real / safe, torch.zeros_like(mag))
+
+
+def min_damping(eigs: torch.Tensor, min_freq_hz: float = 0.0) -> torch.Tensor:
+    """Smallest damping ratio over the modes at or above a frequency, differentiably.
+
+    Parameters
+    ----------
+    eigs : torch.Tensor, shape (..., n), complex
+        Eigenvalues (e.g. ``torch.linalg.eigvals(A)`` or ``ModalResult.eigenvalues``).
+    min_freq_hz : float, default 0.0
+        Only modes with ``|Im lambda| / 2 pi >= min_freq_hz`` count. With 0 every mode counts,
+        real ones included (a positive real eigenvalue gives -1). With e.g. 0.1 only oscillatory
+        modes count.
+
+    Returns
+    -------
+    torch.Tensor, shape (...,), real
+        ``min zeta`` over the counted modes; 1.0 (nothing to damp) where no mode counts. The
+        gradient flows to the minimising mode(s) (split evenly between the members of a
+        conjugate pair, which share ``zeta``).
+    """
+    lam = _as_complex(eigs, "eigs")
+    if not (min_freq_hz >= 0 and math.isfinite(min_freq_hz)):
+        raise ValueError(f"min_freq_hz must be a finite non-negative number, got {min_freq_hz!r}")
+    zeta = damping_ratio(lam)
+    if min_freq_hz > 0:
+        counted = lam.imag.abs() / (2 * math.pi) >= min_freq_hz
+        zeta = torch.where(counted, zeta, torch.ones_like(zeta))
+    if zeta.shape[-1] == 0:
+        return torch.ones(zeta.shape[:-1], dtype=zeta.dtype, device=zeta.device)
+    # modes that do not count are set to 1 = the largest possible zeta, so they never win
+    # unless nothing counts, and then the result is 1 with zero gradient to eigs
+    return torch.amin(zeta, dim=-1)
+
+
+# --------------------------------------------------------------------------------------------
+# modal analysis
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ModalResult:
+    """Modes of a batch of state matrices (returned by :func:`modal_analysis`).
+
+    Attributes
+    ----------
+    eigenvalues : torch.Tensor, shape (..., n), complex
+        Sorted by real part descending; equal real parts by ``|Im|`` descending; a conjugate
+        pair adjacent with the positive imaginary part first.
+    damping : torch.Tensor, shape (..., n), real
+        ``zeta = -Re(lambda)/|lambda|`` (0 at ``lambda = 0``).
+    frequency_hz : torch.Tensor, shape (..., n), real
+        ``|Im lambda| / 2 pi``.
+    right : torch.Tensor, shape (..., n, n), complex
+        Right eigenvectors as columns, ``A right[..., :, i] = lambda_i right[..., :, i]``; each
+        column has unit 2-norm and its largest-modulus entry real positive.
+    left : torch.Tensor, shape (..., n, n), complex
+        Left eigenvectors as rows, ``left = right^{-1}`` (so ``left @ right = I`` and
+        ``left[..., i, :] A = lambda_i left[..., i, :]``).
+    participation : torch.Tensor, shape (..., n_states, n_modes), real
+        ``p_ki = |right_ki left_ik|`` normalised so each mode's column sums to 1.
+    state_names : tuple of str
+        Names of the ``n`` states (rows of ``participation``).
+    em_index : torch.Tensor, shape (...,), int64
+        Index (into the sorted modes) of the electromechanical mode.
+    em_states : tuple of str
+        The names of ``state_names`` whose participation picked the EM mode.
+    """
+
+    eigenvalues: torch.Tensor
+    damping: torch.Tensor
+    frequency_hz: torch.Tensor
+    right: torch.Tensor
+    left: torch.Tensor
+    participation: torch.Tensor
+    state_names: tuple[str, ...]
+    em_index: torch.Tensor
+    em_states: tuple[str, ...] = ("delta", "omega")
+
+    # ---- shapes and EM mode -----------------------------------------------------------------
+    @property
+    def batch_shape(self) -> torch.Size:
+        """Leading batch shape ``(...)``."""
+        return self.eigenvalues.shape[:-1]
+
+    @property
+    def n_states(self) -> int:
+        """Number of states ``n`` (= number of modes)."""
+        return self.eigenvalues.shape[-1]
+
+    def _take_em(self, values: torch.Tensor) -> torch.Tensor:
+        return torch.gather(values, -1, self.em_index.unsqueeze(-1)).squeeze(-1)
+
+    @property
+    def em_eigenvalue(self) -> torch.Tensor:
+        """Eigenvalue of the EM mode, shape (...,), complex (positive imaginary part if any)."""
+        return self._take_em(self.eigenvalues)
+
+    @property
+    def em_damping(self) -> torch.Tensor:
+        """Damping ratio of the EM mode, shape (...,), real; differentiable w.r.t. ``A``."""
+        return self._take_em(self.damping)
+
+    @property
+    def em_frequency_hz(self) -> torch.Tensor:
+        """Frequency of the EM mode in Hz, shape (...,), real."""
+        return self._take_em(self.frequency_hz)
+
+    # ---- one system of the batch ------------------------------------------------------------
+    def select(self, index: Index = None) -> ModalResult:
+        """The result of one system (or sub-batch) of the batch: every tensor indexed by ``index``.
+
+        Parameters
+        ----------
+        index : int or tuple of int or None
+            Index into the batch shape ``(...)``; None keeps the whole batch.
+        """
+        if index is None:
+            return self
+        if isinstance(index, (int, np.integer)):
+            index = (int(index),)
+        if not (isinstance(index, tuple) and all(isinstance(i, (int, np.integer)) for i in index)):
+            raise TypeError(f"index must be an int or a tuple of ints, got {index!r}")
+        if len(index) > len(self.batch_shape):
+            raise ValueError(
+                f"index {index} has more entries than the batch shape {tuple(self.batch_shape)}"
+            )
+        for i, size in zip(index, self.batch_shape, strict=False):
+            if not -size <= i < size:
+                raise ValueError(
+                    f"index {index} is out of range for batch shape {tuple(self.batch_shape)}"
+                )
+        return ModalResult(
+            eigenvalues=self.eigenvalues[index],
+            damping=self.damping[index],
+            frequency_hz=self.frequency_hz[index],
+            right=self.right[index],
+            left=self.left[index],
+            participation=self.participation[index],
+            state_names=self.state_names,
+            em_index=self.em_index[index],
+            em_states=self.em_states,
+        )
+
+    def _single(self, index: Index) -> ModalResult:
+        one = self.select(index)
+        if len(one.batch_shape) != 0:
+            raise ValueError(
+                f"index must select one system of the batch shape {tuple(self.batch_shape)}, "
+                f"got index={index!r}"
+            )
+        return one
+
+    def _mode(self, k: int | None) -> int:
+        n = self.n_states
+        if k is None:
+            return int(self.em_index)
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool):
+            raise TypeError(f"k must be an int mode index or None (EM mode), got {k!r}")
+        if not -n <= k < n:
+            raise ValueError(f"k must be a mode index in [-{n}, {n}), got {k}")
+        return int(k) % n
+
+    def dominant_states(
+        self, k: int | None = None, top: int = 3, index: Index = None
+    ) -> list[tuple[str, float]]:
+        """The states that participate most in mode ``k``, largest first.
+
+        Parameters
+        ----------
+        k : int or None
+            Mode index into the sorted ``eigenvalues`` (0-based, as in :meth:`table`); None
+            means the EM mode.
+        top : int, default 3
+            How many states to return (at most ``n``).
+        index : int or tuple of int or None
+            Which system of the batch; required when the batch shape is not ``()``.
+
+        Returns
+        -------
+        list of (str, float)
+            ``(state name, participation factor)`` pairs.
+        """
+        if not isinstance(top, (int, np.integer)) or top < 1:
+            raise ValueError(f"top must be a positive int, got {top!r}")
+        one = self._single(index)
+        mode = one._mode(k)
+        col = one.participation[:, mode].detach().cpu().double()
+        order = torch.argsort(col, descending=True, stable=True)[: int(top)]
+        return [(one.state_names[int(i)], float(col[i])) for i in order]
+
+    def table(self, index: Index = None, top: int = 3) -> str:
+        """A printable modal table of one system (mode, real, imag, zeta, f, top states).
+
+        Parameters
+        ----------
+        index : int or tuple of int or None
+            Which system of the batch; required when the batch shape is not ``()``.
+        top : int, default 3
+            How many participating states to list per mode.
+
+        Returns
+        -------
+        str
+            One line per mode; the EM mode is marked ``*``.
+        """
+        one = self._single(index)
+        lam = one.eigenvalues.detach().cpu().to(torch.complex128)
+        zeta = one.damping.detach().cpu().double()
+        freq = one.frequency_hz.detach().cpu().double()
+        em = int(one.em_index)
+        lines = [
+            f"Modal analysis: {one.n_states} states; * = electromechanical mode "
+            f"(largest participation of {', '.join(one.em_states)})",
+            f"{'mode':>5}  {'real [1/s]':>12}  {'imag [rad/s]':>13}  {'zeta':>8}  {'f [Hz]':>8}"
+            f"  most participating states (factor)",
+        ]
+        for i in range(one.n_states):
+            states = ", ".join(f"{name} {p:.3f}" for name, p in one.dominant_states(i, top))
+            mark = "*" if i == em else " "
+            lines.append(
+                f"{i:>4}{mark}  {lam[i].real.item():>12.5f}  {lam[i].imag.item():>+13.5f}  "
+                f"{zeta[i].item():>8.4f}  {freq[i].item():>8.4f}  {states}"
+            )
+        return "\n".join(lines)
+
+    def to_dict(self, index: Index = None) -> dict[str, Any]:
+        """Plain-Python (JSON-ready) summary: floats, ints, strings and nested lists.
+
+        Parameters
+        ----------
+        index : int or tuple of int or None
+            Which system (or sub-batch) of the batch; None keeps the whole batch, and then
+            every per-system value below is a nested list over the batch shape.
+
+        Returns
+        -------
+        dict
+            ``state_names``, ``em_states``, ``batch_shape``, ``eigenvalues_real``,
+            ``eigenvalues_imag``, ``damping``, ``frequency_hz`` (lists over modes),
+            ``participation`` (``[state][mode]``), ``em_index``, ``em_eigenvalue_real``,
+            ``em_eigenvalue_imag``, ``em_damping``, ``em_frequency_hz``; for a single system
+            also ``em_dominant_states`` (list of ``[name, factor]``).
+        """
+        one = self.select(index)
+
+        def plain(t: torch.Tensor) -> Any:
+            t = t.detach().cpu()
+            return t.double().tolist() if t.is_floating_point() else t.tolist()
+
+        lam = one.eigenvalues.detach().cpu()
+        em = one.em_eigenvalue.detach().cpu()
+        out: dict[str, Any] = {
+            "state_names": list(one.state_names),
+            "em_states": list(one.em_states),
+            "batch_shape": list(one.batch_shape),
+            "eigenvalues_real": plain(lam.real),
+            "eigenvalues_imag": plain(lam.imag),
+            "damping": plain(one.damping),
+            "frequency_hz": plain(one.frequency_hz),
+            "participation": plain(one.participation),
+            "em_index": one.em_index.detach().cpu().tolist(),
+            "em_eigenvalue_real": plain(em.real),
+            "em_eigenvalue_imag": plain(em.imag),
+            "em_damping": plain(one.em_damping),
+            "em_frequency_hz": plain(one.em_frequency_hz),
+        }
+        if len(one.batch_shape) == 0:
+            out["em_dominant_states"] = [[n, p] for n, p in one.dominant_states(None, 3)]
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"ModalResult(batch_shape={tuple(self.batch_shape)}, n_states={self.n_states}, "
+            f"dtype={self.eigenvalues.dtype}, state_names={self.state_names})"
+        )
+
+
+def _check_inputs(
+    A: Any, state_names: Sequence[str], em_states: Sequence[str] | str
+) -> tuple[torch.Tensor, tuple[str, ...], tuple[str, ...]]:
+    if isinstance(A, torch.Tensor):
+        a = A
+    else:
+        try:
+            a = torch.as_tensor(np.asarray(A))
+        except (TypeError, ValueError) as exc:
+            raise TypeError(
+                f"A must be a real tensor or array of shape (..., n, n): {exc}"
+            ) from exc
+    if a.is_complex():
+        raise TypeError(f"A must be real (float32/float64), got dtype {a.dtype}")
+    if a.dtype == torch.bool:
+        raise TypeError("A must be real (float32/float64), got dtype bool")
+    if not a.is_floating_point():
+        a = a.to(torch.get_default_dtype())
+    if a.ndim < 2 or a.shape[-1] != a.shape[-2]:
+        raise ValueError(f"A must have shape (..., n, n) (square), got {tuple(a.shape)}")
+    n = a.shape[-1]
+    if n == 0:
+        raise ValueError("A must have at least one state, got shape (..., 0, 0)")
+    if not bool(torch.isfinite(a).all()):
+        raise ValueError("A must be finite, got NaN or inf entries")
+
+    if isinstance(state_names, str) or not isinstance(state_names, Sequence):
+        raise TypeError(f"state_names must be a sequence of str, got {type(state_names).__name__}")
+    names = tuple(state_names)
+    if not all(isinstance(s, str) for s in names):
+        raise TypeError("state_names must contain only str")
+    if len(names) != n:
+        raise ValueError(f"state_names has {len(names)} names, but A has n = {n} states")
+    if len(set(names)) != len(names):
+        dup = sorted({s for s in names if names.count(s) > 1})
+        raise ValueError(f"state_names must be unique, got duplicates {dup}")
+
+    if isinstance(em_states, str):
+        em_states = (em_states,)
+    if not isinstance(em_states, Sequence) or not all(isinstance(s, str) for s in em_states):
+        raise TypeError(f"em_states must be a sequence of str, got {em_states!r}")
+    present = tuple(s for s in em_states if s in names)
+    if not present:
+        raise ValueError(
+            f"em_states {tuple(em_states)} matches none of state_names {names} "
+            "(names are matched exactly)"
+        )
+    return a, names, present
+
+
+def _sort_order(lam: torch.Tensor) -> torch.Tensor:
+    """Permutation (..., n): Re descending, then |Im| descending, then Im descending."""
+    idx = torch.argsort(-lam.imag, dim=-1, stable=True)
+    for key in (-lam.imag.abs(), -lam.real):  # least significant key first (lexsort)
+        perm = torch.argsort(torch.gather(key, -1, idx), dim=-1, stable=True)
+        idx = torch.gather(idx, -1, perm)
+    return idx
+
+
+def modal_analysis(
+    A: torch.Tensor | np.ndarray,
+    state_names: Sequence[str],
+    em_states: Sequence[str] | str = ("delta", "omega"),
+    osc_tol: float | None = None,
+) -> ModalResult:
+    """Eigenvalues, damping, frequencies, eigenvectors and participation factors of ``A``.
+
+    Parameters
+    ----------
+    A : torch.Tensor or numpy.ndarray, shape (..., n, n), real
+        State matrices, any leading batch shape. float32 and float64 keep their precision
+        (integers become the default float dtype); results follow ``A``'s device.
+    state_names : sequence of str, length n
+        Unique names of the states (rows/columns of ``A``).
+    em_states : sequence of str, default ("delta", "omega")
+        States whose total participation picks the electromechanical mode, matched exactly
+        against ``state_names``; names not present are ignored, but at least one must be.
+    osc_tol : float or None
+        A mode is oscillatory when ``Im lambda > osc_tol``. None: ``sqrt(eps) * max(1, max
+        |lambda|)`` per system (LAPACK returns exact zeros for real eigenvalues of real
+        matrices, so this only guards against rounding).
+
+    Returns
+    -------
+    ModalResult
+        See :class:`ModalResult` for the fields and their shapes. ``em_index``: among the
+        oscillatory modes with positive imaginary part, the one with the largest
+        ``sum_{k in em_states} p_k,i``; where no mode is oscillatory, the mode with the largest
+        such sum (ties: the first in the sorted order).
+
+    Raises
+    ------
+    ValueError
+        ``A`` not square, empty or not finite; ``state_names`` count/uniqueness wrong;
+        ``em_states`` matching no state; the eigenvector matrix singular (``A`` defective).
+    TypeError
+        ``A`` complex or not numeric; names not strings.
+
+    Warns
+    -----
+    RuntimeWarning
+        When the eigenvector matrix is ill-conditioned, ``||V||_F ||V^{-1}||_F > 1/sqrt(eps)``
+        (``A`` defective or close to it: eigenvectors and participation factors are then
+        unreliable; the eigenvalues themselves may still be usable).
+
+    Examples
+    --------
+    >>> import torch
+    >>> w, z = 2 * torch.pi, 0.1
+    >>> A = torch.tensor([[0.0, 1.0], [-w**2, -2 * z * w]], dtype=torch.float64)
+    >>> res = modal_analysis(A, ["delta", "omega"])
+    >>> round(float(res.em_damping), 6), round(float(res.em_frequency_hz), 6)
+    (0.1, 0.994987)
+    """
+    a, names, present = _check_inputs(A, state_names, em_states)
+    n = a.shape[-1]
+    eps = torch.finfo(a.dtype).eps
+
+    lam_raw, vec_raw = torch.linalg.eig(a)
+    order = _sort_order(lam_raw.detach())
+    lam = torch.gather(lam_raw, -1, order)
+    right = torch.gather(vec_raw, -1, order.unsqueeze(-2).expand(vec_raw.shape))
+
+    # deterministic phase: the largest-modulus entry of each right eigenvector real positive
+    # (conjugate columns stay exact conjugates; the scaling leaves participation unchanged)
+    mags = right.abs()
+    k_max = torch.argmax(mags.detach(), dim=-2, keepdim=True)
+    pivot = torch.gather(right, -2, k_max)
+    right = right * (pivot.conj() / torch.gather(mags, -2, k_max))
+
+    try:
+        left = torch.linalg.inv(right)
+    except RuntimeError as exc:  # torch.linalg.LinAlgError subclasses RuntimeError
+        raise ValueError(
+            "A is defective (its eigenvector matrix is singular): modes and participation "
+            "factors are undefined"
+        ) from exc
+    # condition estimate kappa_F(V) = ||V||_F ||V^-1||_F >= kappa_2(V): large near a defective A
+    kappa = torch.linalg.matrix_norm(right.detach()) * torch.linalg.matrix_norm(left.detach())
+    worst = float(kappa.amax()) if kappa.numel() else 1.0
+    if not math.isfinite(worst) or worst > 1.0 / math.sqrt(eps):
+        warnings.warn(
+            f"A is close to defective: eigenvector condition number {worst:.3g} > 1/sqrt(eps) "
+            f"= {1.0 / math.sqrt(eps):.3g}; eigenvectors and participation factors are unreliable",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+
+    raw = (right * left.transpose(-1, -2)).abs()  # raw[k, i] = |v_ki w_ik|
+    participation = raw / raw.sum(dim=-2, keepdim=True)
+    if not bool(torch.isfinite(participation.detach()).all()):
+        raise ValueError("A is defective (participation factors are not finite)")
+
+    damping = damping_ratio(lam)
+    frequency_hz = lam.imag.abs() / (2 * math.pi)
+
+    # ---- the electromechanical mode -------------------------------------------------------
+    rows = torch.tensor([names.index(s) for s in present], device=a.device)
+    em_part = participation.detach().index_select(-2, rows).sum(dim=-2)  # (..., n)
+    lam_d = lam.detach()
+    if osc_tol is None:
+        scale = torch.clamp(lam_d.abs().amax(dim=-1, keepdim=True), min=1.0)
+        tol = math.sqrt(eps) * scale
+    else:
+        if not (osc_tol >= 0 and math.isfinite(osc_tol)):
+            raise ValueError(f"osc_tol must be a finite non-negative number, got {osc_tol!r}")
+        tol = torch.full_like(lam_d.real[..., :1], float(osc_tol))
+    oscillatory = lam_d.imag > tol
+    masked = torch.where(oscillatory, em_part, torch.full_like(em_part, -math.inf))
+    em_index = torch.where(
+        oscillatory.any(dim=-1), torch.argmax(masked, dim=-1), torch.argmax(em_part, dim=-1)
+    ).to(torch.int64)
+    logger.debug("modal_analysis: batch %s, n = %d, em_states %s", tuple(a.shape[:-2]), n, present)
+
+    return ModalResult(
+        eigenvalues=lam,
+        damping=damping,
+        frequency_hz=frequency_hz,
+        right=right,
+        left=left,
+        participation=participation,
+        state_names=names,
+        em_index=em_index,
+        em_states=present,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# s-plane plot
+# --------------------------------------------------------------------------------------------
+_MARKERS = ("o", "x", "s", "^", "D", "v", "P", "*", "<", ">")
+
+
+def _to_numpy_complex(values: Any, name: str) -> np.ndarray:
+    if isinstance(values, torch.Tensor):
+        values = values.detach().cpu().numpy()
+    arr = np.asarray(values)
+    if arr.dtype == object or not (np.iscomplexobj(arr) or np.issubdtype(arr.dtype, np.number)):
+        raise TypeError(f"{name} must be a numeric array of eigenvalues, got dtype {arr.dtype}")
+    arr = arr.astype(np.complex128).reshape(-1)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got NaN or inf")
+    return arr
+
+
+def plot_s_plane(
+    eigenvalues: Mapping[str, Any] | Sequence[Any] | np.ndarray | torch.Tensor,
+    labels: Sequence[str] | None = None,
+    zeta_lines: Sequence[float] = (0.1, 0.3),
+    ax: Any = None,
+    title: str | None = None,
+):
+    """Eigenvalues of one or more cases in the complex plane with constant-damping rays.
+
+    Parameters
+    ----------
+    eigenvalues : dict of label -> array, or list of arrays, or one array
+        Each array (numpy or torch, any shape, flattened) holds the complex eigenvalues of one
+        case (e.g. one controller). A dict gives the legend labels.
+    labels : sequence of str, optional
+        Legend labels for a list (default ``case 1``, ``case 2``, ...); not allowed with a dict.
+    zeta_lines : sequence of float in [0, 1], default (0.1, 0.3)
+        Damping ratios drawn as dashed rays from the origin into the left half plane
+        (``sigma = -zeta |lambda|``, both signs of ``omega``).
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; by default a new ``Figure`` is built (object-oriented API, no
+        pyplot state).
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes (the caller saves it).
+    """
+    from matplotlib.figure import Figure
+
+    if isinstance(eigenvalues, Mapping):
+        if labels is not None:
+            raise ValueError("labels must be None when eigenvalues is a dict (keys are labels)")
+        names = [str(k) for k in eigenvalues]
+        sets = [_to_numpy_complex(v, f"eigenvalues[{k!r}]") for k, v in eigenvalues.items()]
+    else:
+        if isinstance(eigenvalues, (np.ndarray, torch.Tensor)) and eigenvalues.ndim <= 1:
+            eigenvalues = [eigenvalues]
+        if not isinstance(eigenvalues, Sequence) or isinstance(eigenvalues, str):
+            raise TypeError(
+                "eigenvalues must be a dict label -> array, a list of arrays or one array"
+            )
+        sets = [_to_numpy_complex(v, f"eigenvalues[{i}]") for i, v in enumerate(eigenvalues)]
+        if labels is None:
+            names = [f"case {i + 1}" for i in range(len(sets))]
+        else:
+            names = [str(s) for s in labels]
+            if len(names) != len(sets):
+                raise ValueError(
+                    f"labels has {len(names)} entries but eigenvalues has {len(sets)} sets"
+                )
+    zetas = [float(z) for z in zeta_lines]
+    for z in zetas:
+        if not 0.0 <= z <= 1.0:
+            raise ValueError(f"zeta_lines must lie in [0, 1], got {z!r}")
+
+    if ax is None:
+        fig = Figure(figsize=(6.4, 4.8), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+
+    for i, (z, name) in enumerate(zip(sets, names, strict=True)):
+        ax.plot(
+            z.real,
+            z.imag,
+            linestyle="none",
+            marker=_MARKERS[i % len(_MARKERS)],
+            fillstyle="none",
+            markersize=7,
+            label=name,
+        )
+
+    allz = np.concatenate(sets) if sets else np.zeros(0, dtype=np.complex128)
+    if allz.size:
+        x_lo, x_hi = min(allz.real.min(), 0.0), max(allz.real.max(), 0.0)
+        y_hi = np.abs(allz.imag).max()
+    else:
+        x_lo, x_hi, y_hi = -1.0, 0.0, 1.0
+    span = max(x_hi - x_lo, y_hi, 1e-12)
+    x_lo, x_hi = x_lo - 0.08 * span, x_hi + 0.08 * span
+    y_hi = y_hi + 0.08 * span
+    reach = 4.0 * math.hypot(x_hi - x_lo, 2 * y_hi)  # long enough to leave the frame
+
+    ax.axvline(0.0, color="k", linewidth=0.9, label="_imaginary axis")
+    ax.axhline(0.0, color="0.6", linewidth=0.6, label="_real axis")
+    for j, zeta in enumerate(zetas):
+        s, w = -zeta * reach, math.sqrt(1.0 - zeta * zeta) * reach
+        ax.plot(
+            [s, 0.0, s],
+            [w, 0.0, -w],
+            linestyle=(0, (5, 3)),
+            linewidth=0.9,
+            color=f"C{(len(sets) + j) % 10}",
+            label=f"ζ = {zeta:g}",
+        )
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(-y_hi, y_hi)
+    ax.set_xlabel("σ [1/s]")
+    ax.set_ylabel("jω [rad/s]")
+    if title is not None:
+        ax.set_title(title)
+    ax.grid(True, linewidth=0.3, alpha=0.5)
+    ax.legend(loc="best", fontsize="small")
+    return fig
