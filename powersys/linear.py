@@ -1,0 +1,203 @@
+"""Linearisation: the autograd Jacobian of the nonlinear model, and Heffron-Phillips constants.
+
+The state matrix used everywhere is the Jacobian of the same closed-loop right-hand side that the
+simulator integrates (:class:`powersys.plant.ClosedLoop`), taken by reverse-mode autograd at the
+equilibrium, batched over operating points and differentiable w.r.t. controller parameters
+(``create_graph=True``), so an eigenvalue objective can be refined by gradient descent.
+
+The Heffron-Phillips constants (Heffron & Phillips 1952; deMello & Concordia 1969; with the TCSC
+extension of Padiyar 2008 §11.6 / the design page) are given in closed form for the case without
+a farm, and by autograd of the network solution in general; the two agree to rounding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from .equilibrium import OperatingPoint
+from .params import StudyCase
+from .plant import ClosedLoop
+
+__all__ = ["LinearModel", "linearize", "jacobian", "heffron_phillips", "heffron_phillips_autograd"]
+
+INPUT_NAMES = ("u_pss", "u_tcsc")
+OUTPUT_NAMES = ("domega", "domega_dot")
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """``dx/dt = A x + B u``, ``y = C x + D u`` around an equilibrium.
+
+    Attributes
+    ----------
+    A : Tensor, shape (..., n, n)
+    B : Tensor, shape (..., n, 2)
+        Inputs ``(u_pss, u_tcsc)`` of the open-loop plant (zero columns where a controller
+        already drives that input).
+    C : Tensor, shape (..., 2, n)
+        Outputs ``(Δω, dΔω/dt)``, the controllers' measurements.
+    D : Tensor, shape (..., 2, 2)
+    state_names : tuple of str
+    x0 : Tensor, shape (..., n)
+        The equilibrium.
+    """
+
+    A: Tensor
+    B: Tensor
+    C: Tensor
+    D: Tensor
+    state_names: tuple[str, ...]
+    x0: Tensor
+    input_names: tuple[str, ...] = INPUT_NAMES
+    output_names: tuple[str, ...] = OUTPUT_NAMES
+
+
+def _effective_case(case: StudyCase | None, op: OperatingPoint) -> None:
+    if case is not None and case != op.case and case.without_wind() != op.case:
+        raise ValueError("op was solved for a different case than `case`")
+
+
+def jacobian(fun, x: Tensor, create_graph: bool = False) -> Tensor:
+    """Batched Jacobian of ``fun: (..., n) -> (..., m)`` whose batch elements are independent.
+
+    Parameters
+    ----------
+    fun : callable
+        Maps ``x`` (..., n) to (..., m), each batch element depending on its own row only.
+    x : Tensor, shape (..., n)
+    create_graph : bool
+        Keep the graph so the Jacobian can be differentiated (e.g. w.r.t. parameters in ``fun``).
+
+    Returns
+    -------
+    Tensor, shape (..., m, n)
+        One reverse pass per output (m passes), each summed over the batch.
+    """
+    x = x.detach().requires_grad_(True)
+    with torch.enable_grad():
+        y = fun(x)
+        rows = [
+            torch.autograd.grad(y[..., i].sum(), x, retain_graph=True, create_graph=create_graph,
+                                allow_unused=True)[0]
+            for i in range(y.shape[-1])
+        ]
+    rows = [torch.zeros_like(x) if r is None else r for r in rows]
+    return torch.stack(rows, dim=-2)
+
+
+def linearize(case: StudyCase | None, op: OperatingPoint, pss=None, tcsc=None, *,
+              create_graph: bool = False, dtype: torch.dtype | None = None) -> LinearModel:
+    """Linearise the closed loop (plant at ``op`` with optional controllers) by autograd.
+
+    Parameters
+    ----------
+    case : StudyCase or None
+        Checked against ``op.case`` (pass ``None`` to skip); the model is that of ``op.case``.
+    op : OperatingPoint
+    pss, tcsc : Controller, optional
+        Controllers on the exciter input and on the TCSC input (:mod:`powersys.controllers`).
+    create_graph : bool
+        Keep the graph for gradients of ``A`` w.r.t. controller parameters.
+    dtype : torch.dtype, optional
+        Working precision (default float64).
+
+    Returns
+    -------
+    LinearModel
+        With batch shape = broadcast of the op's and the controllers' batch shapes.
+    """
+    _effective_case(case, op)
+    dtype = dtype or torch.float64
+    op = op.to(dtype)
+    loop = ClosedLoop(op, pss=pss, tcsc=tcsc, network_iterations=20)
+    x0 = loop.initial_state()
+    # broadcast x0 to the batch shape of the controllers' parameters
+    dx0, _ = loop(x0)
+    x0 = x0.expand(*dx0.shape[:-1], x0.shape[-1]).contiguous()
+
+    def rhs(x):
+        return loop(x)[0]
+
+    A = jacobian(rhs, x0, create_graph=create_graph)
+    n = loop.n_states
+    # inputs: perturb u_pss / u_tcsc through the exciter and TCSC equations
+    B = torch.zeros(*A.shape[:-2], n, 2, dtype=dtype, device=A.device)
+    if pss is None:
+        B[..., 3, 0] = op.case.exciter.KA / op.case.exciter.TA
+    if tcsc is None:
+        B[..., 4, 1] = op.case.tcsc.Ks / op.case.tcsc.Ts
+    C = torch.zeros(*A.shape[:-2], 2, n, dtype=dtype, device=A.device)
+    C[..., 0, 1] = 1.0
+    C[..., 1, :] = A[..., 1, :]
+    D = torch.zeros(*A.shape[:-2], 2, 2, dtype=dtype, device=A.device)
+    return LinearModel(A=A, B=B, C=C, D=D, state_names=loop.state_names, x0=x0)
+
+
+def heffron_phillips(case: StudyCase | None, op: OperatingPoint) -> dict[str, Tensor]:
+    """Closed-form Heffron-Phillips constants K1..K6, Kp, Kq, Kv (design page table).
+
+    Parameters
+    ----------
+    case : StudyCase or None
+        Checked against ``op.case``.
+    op : OperatingPoint
+        Must be without a wind farm (the closed forms assume no injection at bus m); use
+        :func:`heffron_phillips_autograd` with a farm.
+
+    Returns
+    -------
+    dict of str to Tensor, each of the op's batch shape
+        ``ΔP_e = K1 Δδ + K2 ΔE'q + Kp ΔX``; ``T'd0 dΔE'q/dt = ΔE_fd - ΔE'q/K3 - K4 Δδ - Kq ΔX``;
+        ``ΔV_t = K5 Δδ + K6 ΔE'q + Kv ΔX``.
+    """
+    _effective_case(case, op)
+    c = op.case
+    if c.wind is not None or c.network.B_shunt != 0.0:
+        raise ValueError("closed-form Heffron-Phillips constants need a case without farm or "
+                         "shunt; use heffron_phillips_autograd")
+    g, net = c.generator, c.network
+    X_eff = net.XT + net.XL - op.X0
+    XdS, XqS, XddS = g.Xd_p + X_eff, g.Xq + X_eff, g.Xd + X_eff
+    Vb, E = op.Vb, op.Eq_p0
+    s0, c0 = torch.sin(op.delta0), torch.cos(op.delta0)
+    Vt, Vtd, Vtq, Id = op.Vt, op.Vtd0, op.Vtq0, op.Id0
+    dX = g.Xq - g.Xd_p
+    return {
+        "K1": E * Vb * c0 / XdS - Vb**2 * dX * torch.cos(2 * op.delta0) / (XdS * XqS),
+        "K2": Vb * s0 / XdS,
+        "K3": XdS / XddS,
+        "K4": (g.Xd - g.Xd_p) * Vb * s0 / XdS,
+        "K5": (Vtd / Vt) * g.Xq * Vb * c0 / XqS - (Vtq / Vt) * g.Xd_p * Vb * s0 / XdS,
+        "K6": (Vtq / Vt) * X_eff / XdS,
+        "Kp": E * Vb * s0 / XdS**2
+        - (Vb**2 * dX * torch.sin(2 * op.delta0) / 2) * (XdS + XqS) / (XdS * XqS) ** 2,
+        "Kq": (g.Xd - g.Xd_p) * Id / XdS,
+        "Kv": (Vtd / Vt) * g.Xq * Vb * s0 / XqS**2 - (Vtq / Vt) * g.Xd_p * Id / XdS,
+    }
+
+
+def heffron_phillips_autograd(case: StudyCase | None, op: OperatingPoint) -> dict[str, Tensor]:
+    """Heffron-Phillips constants as partial derivatives of the network solution (any case).
+
+    ``K1 = ∂P_e/∂δ``, ``K2 = ∂P_e/∂E'q``, ``Kp = ∂P_e/∂X``, ``1/K3 = ∂E_q/∂E'q``,
+    ``K4 = ∂E_q/∂δ``, ``Kq = ∂E_q/∂X``, ``K5, K6, Kv = ∂V_t/∂(δ, E'q, X)``, with the farm's
+    injection held at its equilibrium value (the farm's own states are separate states).
+    """
+    _effective_case(case, op)
+    loop = ClosedLoop(op, network_iterations=20)
+    g = op.case.generator
+    x0 = loop.initial_state()
+
+    def outputs(x):
+        sol = loop.solve_network(x)
+        Eq = x[..., 2] + (g.Xd - g.Xd_p) * sol.Id
+        return torch.stack([sol.electrical_power(), Eq, sol.Vt], dim=-1)
+
+    J = jacobian(outputs, x0)  # (..., 3, n): columns delta=0, Eq_p=2, X=4
+    pe, eq, vt = J[..., 0, :], J[..., 1, :], J[..., 2, :]
+    return {"K1": pe[..., 0], "K2": pe[..., 2], "Kp": pe[..., 4],
+            "K3": 1.0 / eq[..., 2], "K4": eq[..., 0], "Kq": eq[..., 4],
+            "K5": vt[..., 0], "K6": vt[..., 2], "Kv": vt[..., 4]}

@@ -1,0 +1,352 @@
+"""Batched, differentiable fixed-step RK4 simulation of the closed loop with disturbances.
+
+The classical fourth-order Runge-Kutta rule (not torchdiffeq's 3/8 variant) integrates
+:class:`powersys.plant.ClosedLoop` for the whole batch at once. Switching disturbances (a P_m
+step, a fault switched on and off) are piecewise constant and must fall on step boundaries; they
+are sampled at each step's midpoint, so every RK4 stage of a step sees the same network and the
+method keeps its fourth order between switching instants. Smooth disturbances (wind gusts, wind
+time series) are sampled at the stage times.
+
+Loss of synchronism or divergence (non-finite states, ``|δ - δ0| > delta_limit``,
+``|ω - 1| > omega_limit``, a network solution that did not converge) is flagged per batch
+element; a flagged element is frozen at its last good state so it can never poison the others
+with NaN, and the caller decides what to do with it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .plant import ClosedLoop
+
+__all__ = ["Disturbance", "SimulationResult", "simulate", "standard_disturbances"]
+
+logger = logging.getLogger(__name__)
+
+#: Flag a network solution whose residual at the start of its last Newton step exceeds this [pu]
+#: (the error after that step is of the order of its square).
+_NETWORK_TOL = 1e-3
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A disturbance schedule (any combination of the parts below; all default to none).
+
+    Attributes
+    ----------
+    pm_step : float
+        Mechanical-power step [pu] at ``pm_time``.
+    pm_step_frac : float
+        Mechanical-power step as a fraction of the equilibrium ``P_m`` (0.1 = +10 %).
+    pm_time : float
+        Time of the P_m step [s].
+    fault_time : float or None
+        Start of a three-phase fault at bus m [s] (reactance ``Network.X_fault``).
+    fault_duration : float
+        Fault duration before clearing, without a line trip [s].
+    wind_step : float
+        Wind-speed step [m/s] at ``wind_time``.
+    wind_time : float
+    gust_amplitude : float
+        Peak of a (1 - cos) wind gust [m/s] starting at ``gust_time`` and lasting ``gust_duration``.
+    gust_time, gust_duration : float
+    wind_series : (array, array) or None
+        Times [s] and wind-speed deviations [m/s], linearly interpolated (held at the ends).
+    name : str
+        Label used in reports.
+    """
+
+    pm_step: float = 0.0
+    pm_step_frac: float = 0.0
+    pm_time: float = 1.0
+    fault_time: float | None = None
+    fault_duration: float = 0.1
+    wind_step: float = 0.0
+    wind_time: float = 1.0
+    gust_amplitude: float = 0.0
+    gust_time: float = 1.0
+    gust_duration: float = 4.0
+    wind_series: tuple | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for f in ("pm_step", "pm_step_frac", "pm_time", "fault_duration", "wind_step",
+                  "wind_time", "gust_amplitude", "gust_time", "gust_duration"):
+            if not math.isfinite(getattr(self, f)):
+                raise ValueError(f"Disturbance.{f} must be finite, got {getattr(self, f)!r}")
+        if self.fault_duration <= 0 or self.gust_duration <= 0:
+            raise ValueError("Disturbance.fault_duration and gust_duration must be positive")
+        if self.wind_series is not None:
+            times, values = (np.asarray(a, dtype=float) for a in self.wind_series)
+            if times.ndim != 1 or times.shape != values.shape or np.any(np.diff(times) <= 0):
+                raise ValueError("Disturbance.wind_series must be (times, values) of equal "
+                                 "1-D length with strictly increasing times")
+
+    # piecewise-constant parts, evaluated at step midpoints
+    def pm_offset(self, t: Tensor, Pm: Tensor | float) -> Tensor:
+        """Mechanical-power change for times ``t`` (n_t,) and equilibrium ``Pm`` (...).
+
+        Returns shape (..., n_t): ``(pm_step + pm_step_frac * Pm) * [t >= pm_time]``.
+        """
+        on = (t >= self.pm_time).to(t.dtype)
+        Pm = torch.as_tensor(Pm, dtype=t.dtype, device=t.device).unsqueeze(-1)
+        return on * (self.pm_step + self.pm_step_frac * Pm)
+
+    def fault_on(self, t: Tensor) -> Tensor:
+        """1 while the fault is applied, else 0 (n_t,)."""
+        if self.fault_time is None:
+            return torch.zeros_like(t)
+        end = self.fault_time + self.fault_duration
+        return ((t >= self.fault_time) & (t < end)).to(t.dtype)
+
+    # smooth parts, evaluated at stage times
+    def wind_deviation(self, t: Tensor) -> Tensor:
+        """Wind-speed deviation [m/s] at times ``t`` (n_t,)."""
+        dv = self.wind_step * (t >= self.wind_time).to(t.dtype)
+        if self.gust_amplitude:
+            s = ((t - self.gust_time) / self.gust_duration).clamp(0.0, 1.0)
+            dv = dv + 0.5 * self.gust_amplitude * (1.0 - torch.cos(2.0 * math.pi * s))
+        if self.wind_series is not None:
+            times, values = (np.asarray(a, dtype=float) for a in self.wind_series)
+            dv = dv + torch.as_tensor(np.interp(t.cpu().numpy(), times, values),
+                                      dtype=t.dtype, device=t.device)
+        return dv
+
+    @property
+    def switching_times(self) -> tuple[float, ...]:
+        times = []
+        if self.pm_step or self.pm_step_frac:
+            times.append(self.pm_time)
+        if self.fault_time is not None:
+            times += [self.fault_time, self.fault_time + self.fault_duration]
+        if self.wind_step:
+            times.append(self.wind_time)
+        return tuple(times)
+
+    @property
+    def has_fault(self) -> bool:
+        return self.fault_time is not None
+
+
+def standard_disturbances(t0: float = 1.0) -> dict[str, Disturbance]:
+    """The design page's three disturbances, starting at ``t0`` [s].
+
+    ``pm_step``: +10 % of P_m; ``fault``: three-phase fault at bus m for 100 ms, cleared without a
+    line trip; ``wind_gust``: a 1 - cos gust of +2 m/s over 4 s.
+    """
+    return {
+        "pm_step": Disturbance(pm_step_frac=0.1, pm_time=t0, name="pm_step"),
+        "fault": Disturbance(fault_time=t0, fault_duration=0.1, name="fault"),
+        "wind_gust": Disturbance(gust_amplitude=2.0, gust_time=t0, gust_duration=4.0,
+                                 name="wind_gust"),
+    }
+
+
+@dataclass
+class SimulationResult:
+    """Traces on the time grid.
+
+    Attributes
+    ----------
+    t : Tensor, shape (n_t,)
+    x : Tensor, shape (..., n_t, n_states)
+    state_names : tuple of str
+    Pe, Vt, Vm : Tensor, shape (..., n_t)
+        Generator electrical power, terminal and bus-m voltage magnitudes [pu].
+    u_pss, u_tcsc : Tensor, shape (..., n_t)
+        Controller outputs.
+    diverged : Tensor of bool, shape (...)
+        Loss of synchronism / divergence flag; such elements are frozen after ``t_diverged``.
+    t_diverged : Tensor, shape (...)
+        Time of the flag (``inf`` where none).
+    """
+
+    t: Tensor
+    x: Tensor
+    state_names: tuple[str, ...]
+    Pe: Tensor
+    Vt: Tensor
+    Vm: Tensor
+    u_pss: Tensor
+    u_tcsc: Tensor
+    diverged: Tensor
+    t_diverged: Tensor
+
+    def __getitem__(self, name: str) -> Tensor:
+        """Trace (..., n_t) of a state by name, or of ``Pe``/``Vt``/``Vm``/``u_pss``/``u_tcsc``."""
+        if name in self.state_names:
+            return self.x[..., self.state_names.index(name)]
+        if name in ("Pe", "Vt", "Vm", "u_pss", "u_tcsc"):
+            return getattr(self, name)
+        raise KeyError(f"unknown trace {name!r}; states are {self.state_names}")
+
+    @property
+    def domega(self) -> Tensor:
+        """Speed deviation ω - 1 [pu], shape (..., n_t)."""
+        return self["omega"] - 1.0
+
+    @property
+    def delta_deg(self) -> Tensor:
+        """Rotor angle [deg], shape (..., n_t)."""
+        return torch.rad2deg(self["delta"])
+
+
+def _signals(disturbances: Sequence[Disturbance], fn, t: Tensor) -> Tensor:
+    """Stack one signal of every disturbance: (n_t,) for one, (S, n_t) for S disturbances."""
+    sig = [fn(d, t) for d in disturbances]
+    return sig[0] if len(sig) == 1 else torch.stack(sig, dim=0)
+
+
+def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance] | None = None,
+             t_end: float = 10.0, dt: float = 0.005, *, x0: Tensor | None = None,
+             record_every: int = 1, delta_limit: float = math.pi, omega_limit: float = 0.1,
+             compile: bool = False) -> SimulationResult:
+    """Integrate the closed loop with classical RK4 from ``x0`` (default: its equilibrium).
+
+    Parameters
+    ----------
+    system : ClosedLoop
+        Plant + controllers; its batch shape is ``(...)``.
+    disturbance : Disturbance or sequence of S Disturbances, optional
+        With a sequence, signals get a trailing batch axis of length S that must broadcast with
+        the system's batch shape (e.g. operating points shaped ``(n_op, 1)`` give ``(n_op, S)``).
+    t_end, dt : float
+        Horizon and step [s]; switching times must be multiples of ``dt``.
+    x0 : Tensor, shape (..., n_states), optional
+        Initial state (default ``system.initial_state()``).
+    record_every : int
+        Keep every k-th step in the traces.
+    delta_limit : float
+        Loss of synchronism when ``|δ - δ0|`` exceeds this [rad] (default π).
+    omega_limit : float
+        Divergence when ``|ω - 1|`` exceeds this [pu].
+    compile : bool
+        ``torch.compile`` the RK4 step (much faster for long runs after a one-off compile).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    if not (math.isfinite(t_end) and math.isfinite(dt) and dt > 0 and t_end > dt):
+        raise ValueError(f"need finite dt > 0 and t_end > dt, got dt={dt!r}, t_end={t_end!r}")
+    if record_every < 1:
+        raise ValueError(f"record_every must be >= 1, got {record_every!r}")
+    disturbances = [Disturbance()] if disturbance is None else (
+        [disturbance] if isinstance(disturbance, Disturbance) else list(disturbance))
+    if not disturbances or not all(isinstance(d, Disturbance) for d in disturbances):
+        raise TypeError("disturbance must be a Disturbance or a non-empty sequence of them")
+    n_steps = int(round(t_end / dt))
+    for d in disturbances:
+        for ts in d.switching_times:
+            if abs(ts / dt - round(ts / dt)) > 1e-6:
+                warnings.warn(f"switching time {ts} s of disturbance {d.name!r} is not a "
+                              f"multiple of dt = {dt} s; RK4 loses accuracy there", stacklevel=2)
+
+    x = (system.initial_state() if x0 is None else x0).clone()
+    if not torch.isfinite(x).all():
+        raise ValueError("x0 must be finite")
+    dtype, device = x.dtype, x.device
+    t_half = torch.arange(2 * n_steps + 1, dtype=dtype, device=device) * (dt / 2)
+    t_mid = t_half[1::2]
+    Pm = system.Pm.to(dtype)
+    # P_m offset = pm_abs + pm_frac * Pm, so S disturbances broadcast against the op batch
+    pm_abs = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step, t_mid)
+    pm_frac = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step_frac,
+                       t_mid)
+    fault = _signals(disturbances, Disturbance.fault_on, t_mid)
+    dv = _signals(disturbances, Disturbance.wind_deviation, t_half)
+    force_newton = any(d.has_fault for d in disturbances)
+    uses_wind = system.has_wind and any(
+        d.wind_step or d.gust_amplitude or d.wind_series is not None for d in disturbances)
+    if not uses_wind:
+        dv = torch.zeros_like(dv[..., :1]).expand_as(dv)
+
+    # broadcast everything to the full batch shape once
+    if len(disturbances) > 1:
+        try:
+            torch.broadcast_shapes(Pm.shape, (len(disturbances),))
+        except RuntimeError:
+            raise ValueError(
+                f"{len(disturbances)} disturbances add a trailing batch axis of that length, "
+                f"which does not broadcast with the system's batch shape {tuple(Pm.shape)}; "
+                "give the operating points a trailing axis of length 1 (e.g. P[:, None])"
+            ) from None
+
+    def pm_at(k: int) -> Tensor:
+        return pm_abs[..., k] + pm_frac[..., k] * Pm
+
+    dx, aux = system(x, pm_at(0), fault[..., 0], dv[..., 0], force_newton=force_newton)
+    batch = dx.shape[:-1]
+    x = x.expand(*batch, x.shape[-1]).clone()
+    delta0 = system.delta0.to(dtype).expand(batch)
+
+    def rhs(x, pm_k, fault_k, dv_k, guess):
+        dx, aux = system(x, pm_k, fault_k, dv_k, Vm_guess=guess, force_newton=force_newton)
+        return dx, aux
+
+    def rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess):
+        k1, a1 = rhs(x, pm_k, fault_k, dv0, guess)
+        g = (a1["Vmd"], a1["Vmq"])
+        k2, a2 = rhs(x + 0.5 * dt * k1, pm_k, fault_k, dv1, g)
+        k3, a3 = rhs(x + 0.5 * dt * k2, pm_k, fault_k, dv1, (a2["Vmd"], a2["Vmq"]))
+        k4, a4 = rhs(x + dt * k3, pm_k, fault_k, dv2, (a3["Vmd"], a3["Vmq"]))
+        x_new = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        residual = torch.maximum(torch.maximum(a1["residual"], a2["residual"]),
+                                 torch.maximum(a3["residual"], a4["residual"]))
+        return x_new, a1, (a4["Vmd"], a4["Vmq"]), residual
+
+    step = torch.compile(rk4_step, dynamic=False) if compile else rk4_step
+    diverged = torch.zeros(batch, dtype=torch.bool, device=device)
+    t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
+    guess = (aux["Vmd"].expand(batch), aux["Vmq"].expand(batch)) if system.needs_newton \
+        or force_newton else None
+    # steps at which the network switches get a cold start of the bus-m Newton iteration
+    fault_cpu = fault.reshape(-1, n_steps).cpu()
+    switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()
+    xs, auxs = [], []
+    for k in range(n_steps):
+        x_new, a1, guess_new, residual = step(
+            x, pm_at(k), fault[..., k], dv[..., 2 * k], dv[..., 2 * k + 1], dv[..., 2 * k + 2],
+            None if switching[k] else guess)
+        if k % record_every == 0:
+            xs.append(x)
+            auxs.append(a1)
+        bad = ~torch.isfinite(x_new).all(-1)
+        bad |= (x_new[..., 0] - delta0).abs() > delta_limit
+        bad |= (x_new[..., 1] - 1.0).abs() > omega_limit
+        bad |= ~(residual < _NETWORK_TOL)
+        newly = bad & ~diverged
+        if bool(newly.any()):
+            t_div = torch.where(newly, torch.full_like(t_div, (k + 1) * dt), t_div)
+            diverged = diverged | newly
+        x = torch.where(diverged.unsqueeze(-1), x, x_new)
+        if guess is not None:
+            guess = tuple(torch.where(diverged, g_old, g_new)
+                          for g_old, g_new in zip(guess, guess_new, strict=True))
+    if n_steps % record_every == 0:
+        _, a_end = system(x, pm_at(n_steps - 1), fault[..., -1], dv[..., -1], Vm_guess=guess,
+                          force_newton=force_newton)
+        xs.append(x)
+        auxs.append(a_end)
+    n_div = int(diverged.sum())
+    if n_div:
+        logger.warning("simulate: %d of %d batch elements lost synchronism or diverged",
+                       n_div, diverged.numel())
+    t = torch.arange(0, n_steps + 1, record_every, dtype=dtype, device=device) * dt
+
+    def trace(key):
+        return torch.stack([torch.broadcast_to(a[key], batch) for a in auxs], dim=-1)
+
+    return SimulationResult(
+        t=t, x=torch.stack(xs, dim=-2), state_names=system.state_names,
+        Pe=trace("Pe"), Vt=trace("Vt"), Vm=trace("Vm"), u_pss=trace("u_pss"),
+        u_tcsc=trace("u_tcsc"), diverged=diverged, t_diverged=t_div,
+    )
