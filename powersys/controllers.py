@@ -1,0 +1,369 @@
+"""Damping controllers as differentiable torch modules: lead-lag, CPSS, ANFIS and their sum.
+
+Every controller maps its states ``z`` (..., n_states) and the measured :class:`Signals`
+(``Δω``, ``dΔω/dt``) to ``(dz/dt, output)``, which is how :class:`powersys.plant.ClosedLoop`
+runs them inside the nonlinear model. Parameters may carry a batch shape (e.g. a GA population
+``(pop, 1)``), which broadcasts against the operating points.
+
+* :class:`LeadLag` — ``K · sTw/(1+sTw) · (1+sT1)/(1+sT2) · (1+sT3)/(1+sT4)`` with output limits,
+  time constants positive by construction (softplus of a raw parameter), usable as states in the
+  simulation, as an ``(A, B, C, D)`` block and as a frequency response (Kundur 1994 §12.5).
+* :class:`CPSS` — the lead-lag on the exciter input, tuned by the textbook phase-compensation
+  method (:meth:`CPSS.design`).
+* :class:`ANFISController` — a :class:`torchanfis.ANFIS` on ``(k_e Δω, k_de dΔω/dt)`` with an
+  output gain and limits, offset so that it outputs exactly zero at rest.
+* :class:`Parallel` — the sum of several controllers on the same input (the paper's figure 4).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from torchanfis import ANFIS
+
+from .plant import Signals
+
+__all__ = ["LeadLag", "CPSS", "ANFISController", "Parallel", "LEADLAG_PARAMETERS"]
+
+LEADLAG_PARAMETERS = ("K", "Tw", "T1", "T2", "T3", "T4")
+_MIN_TIME_CONSTANT = 1e-4  # [s]; softplus(raw) + this keeps every time constant positive
+
+
+def _inverse_softplus(y: Tensor) -> Tensor:
+    return y + torch.log(-torch.expm1(-y))
+
+
+def _check_limits(limits) -> tuple[float, float]:
+    if limits is None:
+        return (-math.inf, math.inf)
+    lo, hi = (float(v) for v in limits)
+    if not lo < hi or math.isnan(lo) or math.isnan(hi):
+        raise ValueError(f"limits must be (low, high) with low < high, got {limits!r}")
+    return lo, hi
+
+
+class LeadLag(nn.Module):
+    """Washout plus two lead-lag stages with output limits.
+
+    Parameters
+    ----------
+    K : float or Tensor, shape (...)
+        Gain [pu output / pu speed]; any sign.
+    Tw, T1, T2, T3, T4 : float or Tensor, shape (...)
+        Washout and lead-lag time constants [s]; must be positive.
+    limits : (float, float), optional
+        Output limits (none by default).
+    trainable : sequence of str
+        Which of ``K, Tw, T1, T2, T3, T4`` are ``nn.Parameter``s; the rest are fixed buffers.
+        Default: the paper's choice, ``K``, ``T1``, ``T3`` (``Tw``, ``T2``, ``T4`` fixed).
+    signal : str
+        The measured signal, ``"domega"`` (default) or ``"domega_dot"``.
+
+    Notes
+    -----
+    States: the washout filter's, then one per lead-lag stage. With ``w = u - z1``::
+
+        dz1/dt = (u - z1)/Tw,  dz2/dt = (w - z2)/T2,  l1 = z2 + (T1/T2)(w - z2),
+        dz3/dt = (l1 - z3)/T4, l2 = z3 + (T3/T4)(l1 - z3),  y = clip(K l2, limits).
+
+    Examples
+    --------
+    >>> ll = LeadLag(K=10.0, Tw=12.0, T1=0.5, T2=0.1, T3=0.5, T4=0.1)
+    >>> A, B, C, D = ll.state_space()
+    >>> A.shape, float(D)
+    (torch.Size([3, 3]), 250.0)
+    """
+
+    state_names = ("washout", "stage1", "stage2")
+    n_states = 3
+
+    def __init__(self, K=1.0, Tw=12.0, T1=0.5, T2=0.1, T3=0.5, T4=0.1, *, limits=None,
+                 trainable: Sequence[str] = ("K", "T1", "T3"), signal: str = "domega") -> None:
+        super().__init__()
+        unknown = set(trainable) - set(LEADLAG_PARAMETERS)
+        if unknown:
+            raise ValueError(f"trainable names unknown parameters {sorted(unknown)}; "
+                             f"choose from {LEADLAG_PARAMETERS}")
+        if signal not in Signals._fields:
+            raise ValueError(f"signal must be one of {Signals._fields}, got {signal!r}")
+        self.signal = signal
+        self.limits = _check_limits(limits)
+        self.trainable = tuple(trainable)
+        values = dict(K=K, Tw=Tw, T1=T1, T2=T2, T3=T3, T4=T4)
+        ref = next((v for v in values.values() if isinstance(v, Tensor)), None)
+        dtype = ref.dtype if ref is not None and ref.is_floating_point() else torch.float64
+        for name, value in values.items():
+            # fixed values keep their autograd graph (a GA population being refined by gradient)
+            t = torch.as_tensor(value, dtype=dtype).clone()
+            if not torch.isfinite(t).all():
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            if name != "K":
+                if bool((t <= 0).any()):
+                    raise ValueError(f"time constant {name} must be positive, got {value!r}")
+                t = _inverse_softplus((t - _MIN_TIME_CONSTANT).clamp_min(1e-12))
+                name = f"raw_{name}"
+            if name.removeprefix("raw_") in self.trainable:
+                setattr(self, name, nn.Parameter(t.detach()))
+            else:
+                self.register_buffer(name, t)
+
+    def _time_constant(self, name: str) -> Tensor:
+        return F.softplus(getattr(self, f"raw_{name}")) + _MIN_TIME_CONSTANT
+
+    Tw = property(lambda self: self._time_constant("Tw"), doc="Washout time constant [s].")
+    T1 = property(lambda self: self._time_constant("T1"), doc="First lead time constant [s].")
+    T2 = property(lambda self: self._time_constant("T2"), doc="First lag time constant [s].")
+    T3 = property(lambda self: self._time_constant("T3"), doc="Second lead time constant [s].")
+    T4 = property(lambda self: self._time_constant("T4"), doc="Second lag time constant [s].")
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return torch.broadcast_shapes(*(getattr(self, n).shape for n in LEADLAG_PARAMETERS))
+
+    # -------------------------------------------------------------- realisations
+    def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+        """States ``z`` (..., 3) and signals -> ``(dz/dt (..., 3), output (...))``."""
+        u = getattr(signals, self.signal)
+        z1, z2, z3 = z[..., 0], z[..., 1], z[..., 2]
+        T2, T4 = self.T2, self.T4
+        w = u - z1
+        l1 = z2 + (self.T1 / T2) * (w - z2)
+        l2 = z3 + (self.T3 / T4) * (l1 - z3)
+        dz = torch.stack(torch.broadcast_tensors((u - z1) / self.Tw, (w - z2) / T2,
+                                                 (l1 - z3) / T4), dim=-1)
+        y = (self.K * l2).clamp(*self.limits)
+        return dz, y
+
+    def state_space(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Unlimited linear block ``(A, B, C, D)``.
+
+        Returns
+        -------
+        A (..., 3, 3), B (..., 3, 1), C (..., 1, 3), D (..., 1, 1) : Tensor
+        """
+        shape = self.batch_shape
+        Tw, T1, T2, T3, T4, K = (getattr(self, n).expand(shape) for n in
+                                 ("Tw", "T1", "T2", "T3", "T4", "K"))
+        a1, a2 = T1 / T2, T3 / T4
+        zero = torch.zeros_like(Tw)
+        # rows of (w, l1, l2) as linear maps of [z1, z2, z3, u]
+        w = [-torch.ones_like(Tw), zero, zero, torch.ones_like(Tw)]
+        l1 = [a1 * w[0], (1 - a1), zero, a1 * w[3]]
+        l2 = [a2 * l1[0], a2 * l1[1], (1 - a2), a2 * l1[3]]
+        dz1 = [-1 / Tw, zero, zero, 1 / Tw]
+        dz2 = [w[0] / T2, -1 / T2, zero, w[3] / T2]
+        dz3 = [l1[0] / T4, l1[1] / T4, (l1[2] - 1) / T4, l1[3] / T4]
+        M = torch.stack([torch.stack(r, dim=-1) for r in (dz1, dz2, dz3)], dim=-2)
+        A, B = M[..., :3], M[..., 3:]
+        out = torch.stack([K * v for v in l2], dim=-1).unsqueeze(-2)
+        return A, B, out[..., :3], out[..., 3:]
+
+    def frequency_response(self, omega: Tensor) -> Tensor:
+        """Complex gain at angular frequencies ``omega`` (n_w,) [rad/s] -> (..., n_w)."""
+        s = 1j * torch.as_tensor(omega, dtype=torch.float64)
+        p = {n: getattr(self, n).detach().to(torch.float64).unsqueeze(-1) for n in
+             ("K", "Tw", "T1", "T2", "T3", "T4")}
+        return (p["K"] * (s * p["Tw"]) / (1 + s * p["Tw"]) * (1 + s * p["T1"]) / (1 + s * p["T2"])
+                * (1 + s * p["T3"]) / (1 + s * p["T4"]))
+
+    # -------------------------------------------------------------- persistence
+    def parameters_dict(self) -> dict[str, object]:
+        """Plain values (lists for batched parameters) for JSON."""
+        out = {n: getattr(self, n).detach().tolist() for n in LEADLAG_PARAMETERS}
+        out.update(limits=list(self.limits), trainable=list(self.trainable), signal=self.signal)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> LeadLag:
+        """Inverse of :meth:`parameters_dict`."""
+        kw = {n: torch.as_tensor(data[n], dtype=torch.float64) for n in LEADLAG_PARAMETERS}
+        limits = data.get("limits")
+        if limits is not None and not all(math.isfinite(v) for v in limits):
+            limits = None if all(math.isinf(v) for v in limits) else limits
+        return cls(**kw, limits=limits, trainable=data.get("trainable", ("K", "T1", "T3")),
+                   signal=data.get("signal", "domega"))
+
+
+class CPSS(LeadLag):
+    """Conventional PSS: a :class:`LeadLag` on the exciter input, phase-compensation tuned.
+
+    Use :meth:`design` to tune it on a plant; construct directly for given settings.
+    """
+
+    @classmethod
+    def design(cls, op, *, zeta_target: float = 0.15, Tw: float = 12.0, T2: float = 0.1,
+               T4: float = 0.1, limits=(-0.1, 0.1)) -> CPSS:
+        """Tune by the textbook phase-compensation method (Kundur 1994 §12.5; Larsen & Swann 1981).
+
+        1. Compute ``GEP(s) = ΔP_e / Δu_pss`` with the rotor held still (Δδ = Δω = 0) from the
+           autograd linearisation, at the electromechanical mode's frequency ``ω_n`` of the plant
+           with the AVR alone.
+        2. Split its phase lag equally between two lead-lag stages with the given ``T2 = T4``:
+           ``atan(ω_n T1) - atan(ω_n T2) = lag / 2``.
+        3. Choose the gain for a damping-torque coefficient ``D = K |GEP| |G_c|`` that would give
+           the target damping ``ζ = D / (2 sqrt(K_s M ω_b))`` of the swing mode (``K_s``: the
+           synchronising coefficient), which the caller can check by eigen-analysis.
+
+        Parameters
+        ----------
+        op : OperatingPoint
+            A single (unbatched) operating point.
+        zeta_target : float
+            Target damping ratio of the electromechanical mode.
+        Tw, T2, T4 : float
+            Washout and lag time constants [s] (kept fixed).
+        limits : (float, float)
+            Output limits [pu].
+
+        Returns
+        -------
+        CPSS
+            With ``design_info`` holding ω_n, the phase lag and |GEP|.
+        """
+        from .linear import jacobian, linearize
+        from .modal import modal_analysis
+        from .plant import ClosedLoop
+
+        if op.P.dim() != 0:
+            raise ValueError("CPSS.design needs a single operating point (op.P must be 0-d)")
+        lin = linearize(None, op)
+        modes = modal_analysis(lin.A, lin.state_names)
+        omega_n = float(modes.em_eigenvalue.imag.abs())
+        loop = ClosedLoop(op, network_iterations=20)
+        pe_row = jacobian(lambda x: loop.solve_network(x).electrical_power().unsqueeze(-1),
+                          loop.initial_state())[..., 0, :]
+        keep = [i for i in range(lin.A.shape[-1]) if i not in (0, 1)]
+        A_r = lin.A[..., keep, :][..., :, keep]
+        B_r = lin.B[..., keep, 0:1]
+        C_r = pe_row[..., keep].unsqueeze(-2)
+        eye = torch.eye(len(keep), dtype=torch.complex128)
+        gep = (C_r.to(torch.complex128) @ torch.linalg.solve(
+            1j * omega_n * eye - A_r.to(torch.complex128), B_r.to(torch.complex128)))[0, 0]
+        lag = -math.atan2(float(gep.imag), float(gep.real))
+        lag = lag % (2 * math.pi)
+        if lag > math.pi:
+            lag -= 2 * math.pi
+        half = lag / 2
+        if not -math.pi / 2 < half + math.atan(omega_n * T2) < math.pi / 2:
+            raise ValueError(f"phase lag {math.degrees(lag):.1f} deg cannot be compensated by two "
+                             f"lead-lag stages with T2 = {T2} s")
+        T1 = math.tan(half + math.atan(omega_n * T2)) / omega_n
+        T3 = math.tan(half + math.atan(omega_n * T4)) / omega_n
+        if T1 <= 0 or T3 <= 0:
+            raise ValueError("phase-compensation design gave a non-positive lead time constant")
+        K_s = float(lin.A[..., 1, 0].neg() * op.case.generator.M)  # synchronising coefficient
+        g = op.case.generator
+        unit = cls(K=1.0, Tw=Tw, T1=T1, T2=T2, T3=T3, T4=T4)
+        comp = abs(complex(unit.frequency_response(torch.tensor([omega_n]))[..., 0]))
+        D_target = 2 * zeta_target * math.sqrt(max(K_s, 1e-9) * g.M * g.omega_b)
+        K = D_target / (abs(complex(gep)) * comp)
+        pss = cls(K=K, Tw=Tw, T1=T1, T2=T2, T3=T3, T4=T4, limits=limits)
+        pss.design_info = {"omega_n": omega_n, "phase_lag_deg": math.degrees(lag),
+                           "gep_abs": abs(complex(gep)), "K_s": K_s, "zeta_target": zeta_target}
+        return pss
+
+
+class ANFISController(nn.Module):
+    """First-order Sugeno ANFIS on the scaled speed deviation and its rate (no states).
+
+    ``y = clip(k_u · (anfis(k_e Δω, k_de dΔω/dt) - anfis(0, 0)), limits)``: the offset makes the
+    controller output exactly zero at rest, so it never moves the operating point.
+
+    Parameters
+    ----------
+    k_e, k_de, k_u : float or Tensor, shape (...)
+        Input and output scaling gains (tunable; batched for a GA population).
+    n_mfs : int
+        Gaussian MFs per input (paper: 5, so 25 rules).
+    limits : (float, float), optional
+        Output limits.
+    anfis : torchanfis.ANFIS, optional
+        A prebuilt network with 2 inputs and 1 output (default: 5 Gaussian MFs per input placed
+        uniformly over [-1, 1], first order, zero consequents).
+    trainable_gains : bool
+        Gains as ``nn.Parameter`` (default) or as fixed tensors that keep their autograd graph.
+    """
+
+    state_names: tuple[str, ...] = ()
+    n_states = 0
+
+    def __init__(self, k_e=100.0, k_de=10.0, k_u=1.0, *, n_mfs: int = 5, limits=None,
+                 anfis: ANFIS | None = None, trainable_gains: bool = True,
+                 dtype: torch.dtype = torch.float64) -> None:
+        super().__init__()
+        if anfis is None:
+            anfis = ANFIS(2, n_mfs, order=1, n_outputs=1, mf="gaussian",
+                          input_ranges=[(-1.0, 1.0), (-1.0, 1.0)], dtype=dtype)
+            with torch.no_grad():
+                anfis.consequents.coefficients.zero_()
+        if anfis.n_inputs != 2 or anfis.n_outputs != 1:
+            raise ValueError("anfis must have 2 inputs (Δω, dΔω/dt) and 1 output")
+        self.anfis = anfis
+        self.limits = _check_limits(limits)
+        for name, value in (("k_e", k_e), ("k_de", k_de), ("k_u", k_u)):
+            t = torch.as_tensor(value, dtype=dtype).clone()
+            if not torch.isfinite(t).all():
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            if trainable_gains:
+                setattr(self, name, nn.Parameter(t.detach()))
+            else:  # keeps the autograd graph of a GA population being refined
+                self.register_buffer(name, t)
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return torch.broadcast_shapes(self.k_e.shape, self.k_de.shape, self.k_u.shape)
+
+    def features(self, signals: Signals) -> Tensor:
+        """Scaled ANFIS inputs (..., 2)."""
+        a, b = torch.broadcast_tensors(self.k_e * signals.domega, self.k_de * signals.domega_dot)
+        return torch.stack([a, b], dim=-1)
+
+    def raw_output(self, features: Tensor) -> Tensor:
+        """ANFIS output minus its value at rest, for features (..., 2) -> (...)."""
+        shape = features.shape[:-1]
+        flat = features.reshape(-1, 2)
+        rest = self.anfis(torch.zeros_like(flat[:1]))
+        return (self.anfis(flat) - rest)[:, 0].reshape(shape)
+
+    def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+        """No states: returns an empty ``dz`` (..., 0) and the output (...)."""
+        y = (self.k_u * self.raw_output(self.features(signals))).clamp(*self.limits)
+        return z[..., :0].expand(*y.shape, 0), y
+
+
+class Parallel(nn.Module):
+    """Sum of controllers acting on the same input (the paper's ANFIS + LL, its figure 4).
+
+    Parameters
+    ----------
+    *controllers : Controller
+        Each maps ``(z_i, signals)`` to ``(dz_i, y_i)``; the states are concatenated.
+    limits : (float, float), optional
+        Limits on the summed output.
+    """
+
+    def __init__(self, *controllers: nn.Module, limits=None) -> None:
+        super().__init__()
+        if not controllers:
+            raise ValueError("Parallel needs at least one controller")
+        self.parts = nn.ModuleList(controllers)
+        self.limits = _check_limits(limits)
+        self.state_names = tuple(f"{i}.{n}" for i, c in enumerate(controllers)
+                                 for n in c.state_names)
+        self.n_states = sum(c.n_states for c in controllers)
+
+    def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+        dzs, total, start = [], None, 0
+        for c in self.parts:
+            dz, y = c(z[..., start:start + c.n_states], signals)
+            start += c.n_states
+            dzs.append(dz)
+            total = y if total is None else total + y
+        batch = torch.broadcast_shapes(total.shape, *(d.shape[:-1] for d in dzs))
+        dz = torch.cat([d.expand(*batch, d.shape[-1]) for d in dzs], dim=-1)
+        return dz, total.clamp(*self.limits)

@@ -1,0 +1,224 @@
+"""Tuning objectives: closed-loop eigenvalues and time-domain ITAE, batched and differentiable.
+
+The eigenvalue objective needs the closed-loop state matrix of every (individual, operating
+point) pair. Rather than re-linearising the nonlinear loop for each individual, the plant is
+linearised once per operating point by autograd (:func:`powersys.linear.linearize`) and closed
+with each controller's linear block (:func:`controller_block`); a test checks this assembly
+against the autograd Jacobian of the nonlinear closed loop.
+
+Abido-style eigenvalue objective (Abido 2000; design page section 6), over oscillatory modes::
+
+    J = Σ_{σ_i ≥ σ0} (σ0 - σ_i)²  +  a Σ_{ζ_i ≤ ζ0} (ζ0 - ζ_i)²  -  ε ζ_min
+
+summed over operating points. ``J`` is zero over the whole admissible region, so the small
+tie-breaker ``-ε ζ_min`` keeps pushing the least-damped mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import torch
+from torch import Tensor
+
+from .controllers import ANFISController, LeadLag, Parallel
+from .linear import LinearModel
+from .metrics import itae
+from .plant import ClosedLoop, Signals
+from .simulate import Disturbance, simulate
+
+__all__ = [
+    "controller_block",
+    "closed_loop_matrix",
+    "eigen_objective",
+    "closed_loop_eigenvalues",
+    "itae_objective",
+    "leadlag_from_vector",
+]
+
+_SIGNAL_INDEX = {name: i for i, name in enumerate(Signals._fields)}
+
+
+def controller_block(ctrl, dtype: torch.dtype = torch.float64):
+    """Linear block ``(Ac, Bc, Cc, Dc)`` of a controller around zero input.
+
+    Returns
+    -------
+    Ac : Tensor, shape (..., nc, nc)
+    Bc : Tensor, shape (..., nc, 2)
+        Columns for the signals ``(Δω, dΔω/dt)``.
+    Cc : Tensor, shape (..., 1, nc)
+    Dc : Tensor, shape (..., 1, 2)
+    """
+    if isinstance(ctrl, LeadLag):
+        A, B, C, D = (m.to(dtype) for m in ctrl.state_space())
+        col = _SIGNAL_INDEX[ctrl.signal]
+        B2 = torch.zeros(*B.shape[:-1], 2, dtype=dtype, device=B.device)
+        D2 = torch.zeros(*D.shape[:-1], 2, dtype=dtype, device=D.device)
+        B2[..., col] = B[..., 0]
+        D2[..., col] = D[..., 0]
+        return A, B2, C, D2
+    if isinstance(ctrl, ANFISController):
+        f0 = torch.zeros(1, 2, dtype=dtype, device=ctrl.k_e.device, requires_grad=True)
+        with torch.enable_grad():
+            y = ctrl.anfis(f0.to(next(ctrl.anfis.parameters()).dtype)).sum()
+            grad = torch.autograd.grad(y, f0, create_graph=torch.is_grad_enabled())[0][0]
+        gains = torch.stack(torch.broadcast_tensors(ctrl.k_u * ctrl.k_e * grad[0],
+                                                    ctrl.k_u * ctrl.k_de * grad[1]), dim=-1)
+        Dc = gains.to(dtype).unsqueeze(-2)
+        batch = Dc.shape[:-2]
+        empty = Dc.new_zeros(*batch, 0, 0)
+        return empty, Dc.new_zeros(*batch, 0, 2), Dc.new_zeros(*batch, 1, 0), Dc
+    if isinstance(ctrl, Parallel):
+        blocks = [controller_block(c, dtype) for c in ctrl.parts]
+        batch = torch.broadcast_shapes(*(b[3].shape[:-2] for b in blocks))
+        n = sum(b[0].shape[-1] for b in blocks)
+        A = torch.zeros(*batch, n, n, dtype=dtype)
+        B = torch.zeros(*batch, n, 2, dtype=dtype)
+        C = torch.zeros(*batch, 1, n, dtype=dtype)
+        D = torch.zeros(*batch, 1, 2, dtype=dtype)
+        i = 0
+        for Ab, Bb, Cb, Db in blocks:
+            k = Ab.shape[-1]
+            A[..., i:i + k, i:i + k] = Ab
+            B[..., i:i + k, :] = Bb
+            C[..., :, i:i + k] = Cb
+            D = D + Db
+            i += k
+        return A, B, C, D
+    raise TypeError(f"no linear block for controller type {type(ctrl).__name__}")
+
+
+def closed_loop_matrix(plant: LinearModel, pss=None, tcsc=None) -> Tensor:
+    """Closed-loop state matrix of the open-loop plant ``plant`` with controller blocks.
+
+    Parameters
+    ----------
+    plant : LinearModel
+        Open-loop linearisation (no controllers) with inputs ``(u_pss, u_tcsc)`` and outputs
+        ``(Δω, dΔω/dt)``; batch shape ``(...)``.
+    pss, tcsc : controller, optional
+        Their parameters' batch shapes broadcast with the plant's.
+
+    Returns
+    -------
+    Tensor, shape (..., n + n_pss + n_tcsc, n + n_pss + n_tcsc)
+        States ordered like :class:`powersys.plant.ClosedLoop`: plant, pss, tcsc.
+    """
+    A, B, C = plant.A, plant.B, plant.C
+    blocks = [(j, controller_block(c, A.dtype)) for j, c in ((0, pss), (1, tcsc)) if c is not None]
+    batch = torch.broadcast_shapes(A.shape[:-2], *(b[3].shape[:-2] for _, b in blocks))
+    n = A.shape[-1]
+    sizes = [b[0].shape[-1] for _, b in blocks]
+    # plant rows: dx = (A + Σ B_j Dc_j C) x + Σ B_j Cc_j z_j
+    top = A.expand(*batch, n, n)
+    plant_row = []
+    for j, (_, _, Cc, Dc) in blocks:
+        Bj = B[..., :, j:j + 1]
+        top = top + Bj @ Dc @ C
+        plant_row.append((Bj @ Cc).expand(*batch, n, Cc.shape[-1]))
+    rows = [torch.cat([top] + plant_row, dim=-1)]
+    # controller rows: dz_j = Bc_j C x + Ac_j z_j
+    for idx, (_, (Ac, Bc, _, _)) in enumerate(blocks):
+        k = sizes[idx]
+        cols = [(Bc @ C).expand(*batch, k, n)]
+        cols += [Ac.expand(*batch, k, k) if jdx == idx
+                 else A.new_zeros(*batch, k, size) for jdx, size in enumerate(sizes)]
+        rows.append(torch.cat(cols, dim=-1))
+    return torch.cat(rows, dim=-2)
+
+
+def closed_loop_eigenvalues(plant: LinearModel, pss=None, tcsc=None) -> Tensor:
+    """Eigenvalues (..., N) of :func:`closed_loop_matrix` (differentiable, complex)."""
+    return torch.linalg.eigvals(closed_loop_matrix(plant, pss, tcsc))
+
+
+def eigen_objective(eigenvalues: Tensor, *, sigma0: float = -2.0, zeta0: float = 0.3,
+                    a: float = 10.0, eps: float = 1e-2, min_freq_hz: float = 0.05,
+                    reduce_dims: int = 1) -> Tensor:
+    """Abido-style eigenvalue objective over oscillatory modes (module docstring).
+
+    Parameters
+    ----------
+    eigenvalues : Tensor, complex, shape (..., n_op, n)
+        Closed-loop eigenvalues for every operating point.
+    sigma0, zeta0, a, eps : float
+        Real-part and damping thresholds, the damping weight and the tie-breaker weight.
+    min_freq_hz : float
+        Modes below this frequency count as non-oscillatory and are ignored (the washout's real
+        pole, the field and farm modes cannot be moved by a damping controller).
+    reduce_dims : int
+        How many trailing batch dims (operating points etc.) are summed over.
+
+    Returns
+    -------
+    Tensor, shape (...)
+        Lower is better; unstable systems (``σ > 0``) cost at least ``σ0²``.
+    """
+    sigma = eigenvalues.real
+    omega = eigenvalues.imag.abs()
+    osc = omega > 2 * torch.pi * min_freq_hz
+    zeta = -sigma / torch.sqrt(sigma**2 + omega**2).clamp_min(1e-12)
+    zero = torch.zeros_like(sigma)
+    term_sigma = torch.where(osc & (sigma >= sigma0), (sigma0 - sigma) ** 2, zero).sum(-1)
+    term_zeta = torch.where(osc & (zeta <= zeta0), (zeta0 - zeta) ** 2, zero).sum(-1)
+    # least damping over oscillatory modes; unstable real modes are penalised like ζ = -1
+    zeta_osc = torch.where(osc, zeta, torch.ones_like(zeta))
+    zeta_min = zeta_osc.min(-1).values
+    unstable_real = torch.where(~osc & (sigma > 0), sigma**2 + 1.0, zero).sum(-1)
+    J = term_sigma + a * term_zeta - eps * zeta_min + 10.0 * unstable_real
+    for _ in range(reduce_dims):
+        J = J.sum(-1)
+    return J
+
+
+def leadlag_from_vector(x: Tensor, names: Sequence[str] = ("K", "T1", "T3"), *,
+                        fixed: dict | None = None, limits=None, batch_dims: int = 1) -> LeadLag:
+    """Build a batched :class:`LeadLag` from a parameter matrix (e.g. a GA population).
+
+    Parameters
+    ----------
+    x : Tensor, shape (pop, len(names))
+    names : sequence of str
+        Which lead-lag parameters the columns hold; the others come from ``fixed``
+        (default the paper's ``Tw = 12 s``, ``T2 = T4 = 0.1 s``, ``T1 = T3 = 0.5 s``, ``K = 1``).
+    batch_dims : int
+        Trailing singleton axes appended to each parameter so they broadcast against operating
+        points (1: parameters (pop, 1) against ops (n_op,)).
+    """
+    params = dict(K=1.0, Tw=12.0, T1=0.5, T2=0.1, T3=0.5, T4=0.1)
+    params.update(fixed or {})
+    for i, name in enumerate(names):
+        col = x[..., i]
+        for _ in range(batch_dims):
+            col = col.unsqueeze(-1)
+        params[name] = col
+    return LeadLag(**params, limits=limits, trainable=())
+
+
+def itae_objective(make_loop: Callable[[], ClosedLoop], disturbances: Sequence[Disturbance], *,
+                   t_end: float = 5.0, dt: float = 0.005, reduce_dims: int = 1,
+                   diverged_penalty: float = 1.0, compile: bool = False) -> Tensor:
+    """ITAE of the speed deviation, ``∫ t |Δω| dt``, summed over scenarios.
+
+    Parameters
+    ----------
+    make_loop : callable
+        Returns the (batched) closed loop to simulate.
+    disturbances : sequence of Disturbance
+        Added as a trailing batch axis (see :func:`powersys.simulate.simulate`).
+    reduce_dims : int
+        Trailing batch axes summed (1: the disturbances; 2: also operating points).
+    diverged_penalty : float
+        Added for every diverged element (its frozen trace would otherwise look good).
+
+    Returns
+    -------
+    Tensor, shape (...)
+    """
+    loop = make_loop()
+    res = simulate(loop, list(disturbances), t_end=t_end, dt=dt, compile=compile)
+    J = itae(res.t, res.domega) + diverged_penalty * res.diverged.to(res.t.dtype)
+    for _ in range(reduce_dims):
+        J = J.sum(-1)
+    return J
