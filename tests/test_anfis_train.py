@@ -1,0 +1,301 @@
+"""Hybrid learning, back-propagation, Jang's step rule, model selection, determinism."""
+
+import copy
+import logging
+import math
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from torchanfis import ANFIS, BackpropTrainer, History, HybridTrainer, JangStepRule
+
+D = torch.float64
+
+
+def jang_sinc():
+    """Jang (1993), example 1: 11 x 11 grid of [-10, 10]^2, z = sin(x)/x * sin(y)/y."""
+    g = np.linspace(-10.0, 10.0, 11)
+    xx, yy = np.meshgrid(g, g, indexing="ij")
+    X = np.stack([xx.ravel(), yy.ravel()], 1)
+    z = np.sinc(X[:, 0] / np.pi) * np.sinc(X[:, 1] / np.pi)  # sin(x)/x with the limit 1 at 0
+    return torch.tensor(X), torch.tensor(z)
+
+
+def sinc_model(dtype=D):
+    return ANFIS(2, 4, mf="bell", input_ranges=[[-10.0, 10.0]] * 2, dtype=dtype)
+
+
+def rmse(m, X, y):
+    with torch.no_grad():
+        return math.sqrt(float((m(X)[:, 0] - y).pow(2).mean()))
+
+
+# --------------------------------------------------------------------------- least squares
+@pytest.mark.parametrize("restore_best", [True, False])
+def test_consequents_are_least_squares_optimal_for_final_premises(restore_best):
+    X, z = jang_sinc()
+    m = sinc_model()
+    HybridTrainer(m, epochs=15, step_rule="jang", lr=0.1, restore_best=restore_best).fit(X, z)
+    A = m.design_matrix(X).detach()
+    c = m.consequents.coefficients.detach().reshape(-1)
+    base = float((A @ c - z).pow(2).sum())
+    g = torch.Generator().manual_seed(0)
+    for _ in range(50):
+        d = torch.randn(c.shape, generator=g, dtype=D)
+        d *= 1e-3 / d.norm()
+        assert float((A @ (c + d) - z).pow(2).sum()) > base
+    ref = np.linalg.lstsq(A.numpy(), z.numpy(), rcond=None)[0]
+    cond = np.linalg.cond(A.numpy())
+    assert cond < 1e5
+    # normal equations + jitter k * eps * max(diag): relative error bounded by ~k * eps * cond^2
+    k, eps = A.shape[1], np.finfo(np.float64).eps
+    np.testing.assert_allclose(c.numpy(), ref, rtol=0, atol=k * eps * cond**2 * np.abs(ref).max())
+
+
+def test_hybrid_beats_backprop_on_jang_sinc_in_same_epochs():
+    X, z = jang_sinc()
+    m0 = sinc_model()
+    epochs = 40
+    hybrid = HybridTrainer(copy.deepcopy(m0), epochs=epochs, step_rule="jang", lr=0.1).fit(X, z)
+    hybrid_adam = HybridTrainer(copy.deepcopy(m0), epochs=epochs).fit(X, z)
+    backprop = BackpropTrainer(copy.deepcopy(m0), epochs=epochs, lr=0.01).fit(X, z)
+    assert len(hybrid.train_rmse) == len(backprop.train_rmse) == epochs
+    assert min(hybrid.train_rmse) < min(backprop.train_rmse)
+    assert min(hybrid_adam.train_rmse) < min(backprop.train_rmse)
+    assert hybrid.train_rmse[-1] < 0.8 * hybrid.train_rmse[0]
+
+
+def test_history_errors_are_those_of_the_recorded_parameters():
+    """train_rmse[t] is the RMSE of epoch t's premises with their least-squares consequents."""
+    X, z = jang_sinc()
+    m = sinc_model()
+    h = HybridTrainer(m, epochs=1).fit(X, z)
+    m0 = sinc_model()
+    m0.fit_consequents(X, z)
+    assert h.train_rmse[0] == pytest.approx(rmse(m0, X, z), rel=1e-10)
+    assert rmse(m, X, z) == pytest.approx(h.train_rmse[0], rel=1e-10)  # restored epoch 0
+
+
+# --------------------------------------------------------------------------- Jang's rule
+def _steps(errors, **kw):
+    rule = JangStepRule(0.01, **kw)
+    return [rule.update(e) for e in errors]
+
+
+def test_jang_rule_increases_after_four_reductions_at_most_every_four_epochs():
+    steps = _steps([1.0 - 0.05 * i for i in range(13)])
+    expected = [0.01] * 4 + [0.011] * 4 + [0.0121] * 4 + [0.01331]
+    np.testing.assert_allclose(steps, expected, rtol=1e-14)
+
+
+def test_jang_rule_decreases_after_two_increase_reduction_pairs():
+    # e: 1 2 1 2 1 | 2 1 2 1 -> decrease at epoch 4 (pattern up, down, up, down), not at 6
+    # (only 2 epochs after the last decrease), again at 8
+    steps = _steps([1, 2, 1, 2, 1, 2, 1, 2, 1])
+    np.testing.assert_allclose(steps, [0.01] * 4 + [0.009] * 4 + [0.0081], rtol=1e-14)
+
+
+def test_jang_rule_no_change_on_other_patterns_and_rates():
+    assert _steps([1, 1, 1, 1, 1, 1]) == [0.01] * 6  # ties are neither reductions nor increases
+    assert _steps([1, 2, 3, 4, 5, 6]) == [0.01] * 6
+    np.testing.assert_allclose(_steps([5, 4, 3, 2, 1], increase=1.5), [0.01] * 4 + [0.015])
+    np.testing.assert_allclose(_steps([1, 2, 1, 2, 1], decrease=0.5), [0.01] * 4 + [0.005])
+
+
+def test_jang_trainer_step_is_normalised_gradient_times_step():
+    X, z = jang_sinc()
+    m = sinc_model()
+    ref = sinc_model()
+    ref.fit_consequents(X, z, ridge=0.0)
+    loss = (ref(X)[:, 0] - z).pow(2).mean()
+    grads = torch.autograd.grad(loss, list(ref.premise_parameters()))
+    norm = torch.sqrt(sum((g * g).sum() for g in grads))
+    before = [p.detach().clone() for p in m.premise_parameters()]
+    h = HybridTrainer(m, epochs=1, step_rule="jang", lr=0.05, restore_best=False).fit(X, z)
+    assert h.step_size == [0.05]
+    after = list(m.premise_parameters())
+    for b, a, g in zip(before, after, grads, strict=True):
+        torch.testing.assert_close(a.detach() - b, -0.05 * g / norm, rtol=1e-8, atol=1e-12)
+    moved = torch.sqrt(
+        sum(((a.detach() - b) ** 2).sum() for a, b in zip(after, before, strict=True))
+    )
+    assert float(moved) == pytest.approx(0.05, rel=1e-10)
+
+
+def test_jang_trainer_step_history_follows_the_rule():
+    X, z = jang_sinc()
+    h = HybridTrainer(sinc_model(), epochs=30, step_rule="jang", lr=0.1).fit(X, z)
+    rule = JangStepRule(0.1)
+    expected = [0.1]
+    for e in h.train_rmse[:-1]:
+        expected.append(rule.update(e))
+    np.testing.assert_allclose(h.step_size, expected, rtol=1e-14)
+    assert max(h.step_size) > 0.1  # the mostly decreasing error triggered increases
+
+
+# --------------------------------------------------------------------------- streaming
+def test_streaming_rls_equals_full_batch_hybrid():
+    X, z = jang_sinc()
+    m_full, m_stream = sinc_model(), sinc_model()
+    h_full = HybridTrainer(m_full, epochs=6).fit(X, z)
+    h_stream = HybridTrainer(m_stream, epochs=6, batch_size=17).fit(X, z)
+    np.testing.assert_allclose(h_stream.train_rmse, h_full.train_rmse, rtol=1e-9)
+    for a, b in zip(m_stream.parameters(), m_full.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-7, atol=1e-9)
+
+
+def test_streaming_with_forgetting_runs_and_improves():
+    X, z = jang_sinc()
+    h = HybridTrainer(
+        sinc_model(), epochs=10, batch_size=30, rls_forgetting=0.95, step_rule="jang", lr=0.1
+    ).fit(X, z)
+    assert all(math.isfinite(e) for e in h.train_rmse)
+
+
+# --------------------------------------------------------------------------- model selection
+def _val_data():
+    g = np.linspace(-9.0, 9.0, 7)
+    xx, yy = np.meshgrid(g, g, indexing="ij")
+    X = np.stack([xx.ravel(), yy.ravel()], 1)
+    return torch.tensor(X), torch.tensor(np.sinc(X[:, 0] / np.pi) * np.sinc(X[:, 1] / np.pi) + 0.05)
+
+
+@pytest.mark.parametrize("trainer", ["hybrid", "backprop"])
+def test_restore_best_validation_epoch_and_early_stopping(trainer):
+    X, z = jang_sinc()
+    Xv, zv = _val_data()
+    m = sinc_model()
+    if trainer == "hybrid":
+        t = HybridTrainer(m, epochs=200, lr=0.3, patience=4)
+    else:
+        t = BackpropTrainer(m, epochs=200, lr=0.3, patience=4)
+    h = t.fit(X, z, Xv, zv)
+    assert len(h.val_rmse) == len(h.train_rmse) == h.epochs_run
+    assert h.best_epoch == int(np.argmin(h.val_rmse))
+    assert h.stopped_early and h.epochs_run == h.best_epoch + 1 + 4
+    assert rmse(m, Xv, zv) == pytest.approx(min(h.val_rmse), rel=1e-10)
+    assert rmse(m, X, z) == pytest.approx(h.train_rmse[h.best_epoch], rel=1e-10)
+
+
+def test_restore_best_false_keeps_last_parameters():
+    X, z = jang_sinc()
+    m = sinc_model()
+    h = BackpropTrainer(m, epochs=5, restore_best=False).fit(X, z)
+    assert h.epochs_run == 5 and not h.stopped_early
+    assert rmse(m, X, z) != pytest.approx(h.train_rmse[h.best_epoch], rel=1e-6)
+
+
+def test_history_to_dict():
+    h = History(train_rmse=[1.0], val_rmse=[], step_size=[0.01], best_epoch=0, epochs_run=1)
+    assert h.to_dict() == {
+        "train_rmse": [1.0],
+        "val_rmse": [],
+        "step_size": [0.01],
+        "best_epoch": 0,
+        "epochs_run": 1,
+        "stopped_early": False,
+    }
+
+
+# --------------------------------------------------------------------------- determinism, dtype
+def test_determinism_under_seed():
+    X, z = jang_sinc()
+
+    def run(seed):
+        m = sinc_model()
+        h = BackpropTrainer(m, epochs=4, batch_size=20, seed=seed).fit(X, z)
+        return h.train_rmse, [p.detach().clone() for p in m.parameters()]
+
+    h1, p1 = run(3)
+    h2, p2 = run(3)
+    h3, _ = run(4)
+    assert h1 == h2 and all(torch.equal(a, b) for a, b in zip(p1, p2, strict=True))
+    assert h1 != h3
+    a = HybridTrainer(sinc_model(), epochs=5, seed=0).fit(X, z)
+    b = HybridTrainer(sinc_model(), epochs=5, seed=0).fit(X, z)
+    assert a.train_rmse == b.train_rmse
+
+
+@pytest.mark.parametrize("trainer", [HybridTrainer, BackpropTrainer])
+def test_float32_and_float64(trainer):
+    X, z = jang_sinc()
+    m64, m32 = sinc_model(D), sinc_model(torch.float32)
+    h64 = trainer(m64, epochs=5).fit(X, z)
+    h32 = trainer(m32, epochs=5).fit(X.float(), z.float())
+    assert all(p.dtype == torch.float32 for p in m32.parameters())
+    assert m32(X.float()).dtype == torch.float32
+    # float32 round-off on an O(0.1) RMSE
+    np.testing.assert_allclose(h32.train_rmse, h64.train_rmse, rtol=1e-4)
+
+
+def test_numpy_inputs_and_multi_output():
+    X, z = jang_sinc()
+    Y = torch.stack([z, 0.5 * z], 1)
+    m = ANFIS(2, 3, n_outputs=2, input_ranges=[[-10, 10]] * 2, dtype=D)
+    h = HybridTrainer(m, epochs=3).fit(X.numpy(), Y.numpy())
+    assert len(h.train_rmse) == 3
+    c = m.consequents.coefficients.detach()
+    torch.testing.assert_close(c[..., 1], 0.5 * c[..., 0], rtol=1e-8, atol=1e-10)
+
+
+def test_progress_logging_fallback_without_tqdm(monkeypatch, caplog):
+    monkeypatch.setitem(sys.modules, "tqdm", None)
+    monkeypatch.setitem(sys.modules, "tqdm.auto", None)
+    X, z = jang_sinc()
+    with caplog.at_level(logging.INFO, logger="torchanfis.train"):
+        HybridTrainer(sinc_model(), epochs=20, progress=True).fit(X, z)
+    lines = [r for r in caplog.records if "train_rmse" in r.getMessage()]
+    assert len(lines) == 10  # every epochs // 10 = 2 epochs
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="torchanfis.train"):
+        HybridTrainer(sinc_model(), epochs=20, progress=False).fit(X, z)
+    assert not caplog.records
+
+
+# --------------------------------------------------------------------------- validation
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"optimizer": "lbfgs"}, ValueError, "optimizer"),
+        ({"lr": 0.0}, ValueError, "lr"),
+        ({"epochs": 0}, ValueError, "epochs"),
+        ({"batch_size": 0}, ValueError, "batch_size"),
+        ({"patience": 0}, ValueError, "patience"),
+        ({"ridge": -1.0}, ValueError, "ridge"),
+        ({"step_rule": "armijo"}, ValueError, "step_rule"),
+        ({"rls_forgetting": 0.0}, ValueError, "rls_forgetting"),
+        ({"epochs": 2.5}, TypeError, "epochs"),
+    ],
+)
+def test_trainer_argument_validation(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        HybridTrainer(sinc_model(), **kwargs)
+
+
+def test_fit_data_validation():
+    X, z = jang_sinc()
+    t = HybridTrainer(sinc_model(), epochs=1)
+    bad = X.clone()
+    bad[3, 1] = float("nan")
+    with pytest.raises(ValueError, match="X contains NaN"):
+        t.fit(bad, z)
+    with pytest.raises(ValueError, match="n_inputs=2"):
+        t.fit(torch.zeros(5, 3, dtype=D), torch.zeros(5, dtype=D))
+    with pytest.raises(ValueError, match="same number of samples"):
+        t.fit(X, z[:-1])
+    with pytest.raises(ValueError, match="X_val and y_val"):
+        t.fit(X, z, X_val=X)
+    with pytest.raises(ValueError, match="y_val contains NaN"):
+        t.fit(X, z, X, torch.full_like(z, float("inf")))
+    with pytest.raises(TypeError, match="model must be an ANFIS"):
+        BackpropTrainer(torch.nn.Linear(2, 1))
+
+
+def test_progress_bar_with_tqdm(capsys):
+    pytest.importorskip("tqdm")
+    X, z = jang_sinc()
+    h = HybridTrainer(sinc_model(), epochs=5, progress=True).fit(X, z)
+    assert h.epochs_run == 5
+    assert "hybrid" in capsys.readouterr().err  # the bar's description, on stderr

@@ -1,0 +1,336 @@
+"""Input validation: one validator per public entry point (torchdiffeq style).
+
+Every validator raises ``ValueError`` (bad value) or ``TypeError`` (bad type) with a message that
+names the offending argument and states what was expected. Validators that receive array-likes
+return normalised tensors so that the callers never repeat the conversion logic.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__: list[str] = []  # private module
+
+_ORDERS = (0, 1)
+_RULES = ("grid", "scatter")
+_INITS = ("grid", "kmeans", "subtractive")
+
+
+# --------------------------------------------------------------------------- scalars
+def check_int(value: Any, name: str, *, minimum: int | None = None) -> int:
+    """Return ``value`` as an ``int``; reject bools, floats and values below ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def check_float(
+    value: Any,
+    name: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    strict_min: bool = False,
+) -> float:
+    """Return ``value`` as a finite ``float`` in the given range."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    if minimum is not None:
+        if strict_min and value <= minimum:
+            raise ValueError(f"{name} must be > {minimum}, got {value}")
+        if not strict_min and value < minimum:
+            raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {value}")
+    return value
+
+
+def check_optional_int(value: Any, name: str, *, minimum: int | None = None) -> int | None:
+    return None if value is None else check_int(value, name, minimum=minimum)
+
+
+def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a str, one of {list(choices)}, got {value!r}")
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; expected one of {list(choices)}")
+    return value
+
+
+def check_order(order: Any) -> int:
+    if isinstance(order, bool) or not isinstance(order, numbers.Integral):
+        raise TypeError(f"order must be 0 or 1, got {order!r}")
+    if int(order) not in _ORDERS:
+        raise ValueError(f"order must be 0 (constant) or 1 (linear Sugeno), got {order}")
+    return int(order)
+
+
+def check_dtype(dtype: Any, name: str = "dtype") -> torch.dtype | None:
+    """Accept ``None``, a floating ``torch.dtype`` or its name (``"float64"``)."""
+    if dtype is None:
+        return None
+    if isinstance(dtype, str):
+        resolved = getattr(torch, dtype.replace("torch.", ""), None)
+        if not isinstance(resolved, torch.dtype):
+            raise ValueError(f"{name} {dtype!r} is not a torch dtype name")
+        dtype = resolved
+    if not isinstance(dtype, torch.dtype):
+        raise TypeError(f"{name} must be a torch.dtype or its name, got {dtype!r}")
+    if not dtype.is_floating_point or dtype.is_complex:
+        raise ValueError(f"{name} must be a real floating dtype, got {dtype}")
+    return dtype
+
+
+# --------------------------------------------------------------------------- tensors
+def as_tensor(
+    value: Any,
+    name: str,
+    *,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+) -> Tensor:
+    """Convert an array-like to a real floating tensor (``dtype`` or its own / default dtype)."""
+    if isinstance(value, Tensor):
+        t = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except Exception as exc:  # pragma: no cover - numpy raises many types
+            raise TypeError(f"{name} must be array-like, got {type(value).__name__}") from exc
+        if arr.dtype == object or not (
+            np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.bool_)
+        ):
+            raise TypeError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+        t = torch.as_tensor(arr)
+    if t.is_complex():
+        raise TypeError(f"{name} must be real, got complex dtype {t.dtype}")
+    if dtype is None and not t.is_floating_point():
+        dtype = torch.get_default_dtype()
+    return t.to(dtype=dtype, device=device) if (dtype is not None or device is not None) else t
+
+
+def check_finite(t: Tensor, name: str) -> None:
+    if not bool(torch.isfinite(t).all()):
+        raise ValueError(f"{name} contains NaN or inf; all values must be finite")
+
+
+def check_param_tensor(
+    value: Any,
+    name: str,
+    *,
+    shape: tuple[int, ...] | None = None,
+    positive: bool = False,
+    nonzero: bool = False,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+) -> Tensor:
+    """Validate a membership-function parameter array of shape ``(n_inputs, n_mfs)``."""
+    t = as_tensor(value, name, dtype=dtype, device=device).detach()
+    if t.ndim != 2:
+        raise ValueError(f"{name} must have shape (n_inputs, n_mfs), got shape {tuple(t.shape)}")
+    if t.shape[0] < 1 or t.shape[1] < 1:
+        raise ValueError(f"{name} must be non-empty, got shape {tuple(t.shape)}")
+    if shape is not None and tuple(t.shape) != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {tuple(t.shape)}")
+    check_finite(t, name)
+    if positive and not bool((t > 0).all()):
+        raise ValueError(f"{name} must be strictly positive, got min {t.min().item():.6g}")
+    if nonzero and not bool((t != 0).all()):
+        raise ValueError(f"{name} must be non-zero")
+    return t.clone()
+
+
+def check_ranges(
+    lows: Any, highs: Any, *, dtype: torch.dtype | None = None, device=None
+) -> tuple[Tensor, Tensor]:
+    """Validate per-input ranges: two 1-D tensors of equal length with ``lows < highs``."""
+    lo = as_tensor(lows, "lows", dtype=dtype, device=device).detach().reshape(-1)
+    hi = as_tensor(highs, "highs", dtype=lo.dtype, device=lo.device).detach().reshape(-1)
+    if lo.numel() < 1 or lo.shape != hi.shape:
+        raise ValueError(
+            f"lows and highs must be 1-D of equal length n_inputs >= 1, got shapes "
+            f"{tuple(lo.shape)} and {tuple(hi.shape)}"
+        )
+    check_finite(lo, "lows")
+    check_finite(hi, "highs")
+    if not bool((hi > lo).all()):
+        raise ValueError("every range must satisfy low < high (lows < highs element-wise)")
+    return lo, hi
+
+
+def check_n_mfs(n_mfs: Any, n_inputs: int, name: str = "n_mfs") -> tuple[int, ...]:
+    """Return ``n_mfs`` as a per-input tuple of ints >= 1."""
+    if isinstance(n_mfs, Tensor):
+        n_mfs = n_mfs.tolist()
+    if isinstance(n_mfs, np.ndarray):
+        n_mfs = n_mfs.tolist()
+    if isinstance(n_mfs, numbers.Integral) and not isinstance(n_mfs, bool):
+        return (check_int(n_mfs, name, minimum=1),) * n_inputs
+    if isinstance(n_mfs, Sequence) and not isinstance(n_mfs, str):
+        if len(n_mfs) != n_inputs:
+            raise ValueError(
+                f"{name} must be an int or a sequence of length n_inputs={n_inputs}, "
+                f"got length {len(n_mfs)}"
+            )
+        return tuple(check_int(v, f"{name}[{i}]", minimum=1) for i, v in enumerate(n_mfs))
+    raise TypeError(f"{name} must be an int or a sequence of ints, got {n_mfs!r}")
+
+
+def check_model_input(x: Any, n_inputs: int, dtype: torch.dtype, name: str = "x") -> Tensor:
+    """Cheap per-call check for ``ANFIS.forward`` and friends (no device synchronisation)."""
+    if not isinstance(x, Tensor):
+        raise TypeError(
+            f"{name} must be a torch.Tensor of shape (..., {n_inputs}), got {type(x).__name__}; "
+            "convert with torch.as_tensor(x, dtype=model_dtype)"
+        )
+    if x.ndim < 1 or x.shape[-1] != n_inputs:
+        raise ValueError(f"{name} must have shape (..., n_inputs={n_inputs}), got {tuple(x.shape)}")
+    if x.dtype != dtype:
+        raise TypeError(f"{name} has dtype {x.dtype} but the model uses {dtype}")
+    return x
+
+
+def check_xy(
+    X: Any,
+    y: Any,
+    *,
+    n_inputs: int | None = None,
+    n_outputs: int | None = None,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+    X_name: str = "X",
+    y_name: str = "y",
+) -> tuple[Tensor, Tensor, bool]:
+    """Validate a data set.
+
+    Returns
+    -------
+    X : Tensor, shape (n_samples, n_inputs)
+    Y : Tensor, shape (n_samples, n_outputs)
+    y_was_1d : bool
+        Whether ``y`` was given as a 1-D array (single output).
+    """
+    Xt = as_tensor(X, X_name, dtype=dtype, device=device)
+    if Xt.ndim != 2:
+        raise ValueError(f"{X_name} must be 2-D (n_samples, n_inputs), got shape {tuple(Xt.shape)}")
+    if Xt.shape[0] < 1:
+        raise ValueError(f"{X_name} must contain at least one sample")
+    if n_inputs is not None and Xt.shape[1] != n_inputs:
+        raise ValueError(f"{X_name} must have n_inputs={n_inputs} columns, got {Xt.shape[1]}")
+    check_finite(Xt, X_name)
+    Yt = as_tensor(y, y_name, dtype=Xt.dtype, device=Xt.device)
+    y_was_1d = Yt.ndim == 1
+    if y_was_1d:
+        Yt = Yt.unsqueeze(-1)
+    if Yt.ndim != 2:
+        raise ValueError(
+            f"{y_name} must be 1-D (n_samples,) or 2-D (n_samples, n_outputs), "
+            f"got shape {tuple(Yt.shape)}"
+        )
+    if Yt.shape[0] != Xt.shape[0]:
+        raise ValueError(
+            f"{X_name} and {y_name} must have the same number of samples, got "
+            f"{Xt.shape[0]} and {Yt.shape[0]}"
+        )
+    if n_outputs is not None and Yt.shape[1] != n_outputs:
+        raise ValueError(f"{y_name} must have n_outputs={n_outputs} columns, got {Yt.shape[1]}")
+    check_finite(Yt, y_name)
+    return Xt, Yt, y_was_1d
+
+
+# --------------------------------------------------------------------------- entry points
+def check_anfis_args(
+    n_inputs: Any,
+    n_mfs: Any,
+    order: Any,
+    n_outputs: Any,
+    mf: Any,
+    rules: Any,
+    n_rules: Any,
+    max_rules: Any,
+    registry: dict,
+) -> tuple[int, tuple[int, ...], int, int, str, str, int | None, int]:
+    """Validate the structural arguments of ``ANFIS``."""
+    n_inputs = check_int(n_inputs, "n_inputs", minimum=1)
+    order = check_order(order)
+    n_outputs = check_int(n_outputs, "n_outputs", minimum=1)
+    mf = check_choice(mf, "mf", tuple(registry))
+    rules = check_choice(rules, "rules", _RULES)
+    max_rules = check_int(max_rules, "max_rules", minimum=1)
+    n_rules = check_optional_int(n_rules, "n_rules", minimum=1)
+    if rules == "grid":
+        if n_rules is not None:
+            raise ValueError("n_rules is only used with rules='scatter'; grid rules = prod(n_mfs)")
+        n_mfs_t = check_n_mfs(n_mfs, n_inputs)
+    else:
+        if mf == "sigmoid":
+            raise ValueError(
+                "mf='sigmoid' is monotone and only meaningful with rules='grid'; "
+                "use 'gaussian', 'bell' or 'triangular' for scatter rules"
+            )
+        if n_rules is None:
+            if isinstance(n_mfs, numbers.Integral) and not isinstance(n_mfs, bool):
+                n_rules = check_int(n_mfs, "n_mfs", minimum=1)
+            else:
+                raise ValueError("rules='scatter' needs n_rules (or an int n_mfs)")
+        n_mfs_t = (n_rules,) * n_inputs
+    return n_inputs, n_mfs_t, order, n_outputs, mf, rules, n_rules, max_rules
+
+
+def check_init(init: Any, rules: str) -> str:
+    if init is None:
+        return "grid" if rules == "grid" else "kmeans"
+    init = check_choice(init, "init", _INITS)
+    if rules == "grid" and init == "subtractive":
+        raise ValueError(
+            "init='subtractive' chooses the number of rules itself; use it with rules='scatter'"
+        )
+    if rules == "scatter" and init == "grid":
+        raise ValueError("init='grid' needs rules='grid'; use 'kmeans' or 'subtractive'")
+    return init
+
+
+def check_trainer_args(
+    *,
+    optimizer: Any,
+    lr: Any,
+    epochs: Any,
+    batch_size: Any,
+    patience: Any,
+    optimizers: dict,
+    ridge: Any = 0.0,
+    step_rule: Any = None,
+    rls_forgetting: Any = 1.0,
+) -> None:
+    if not callable(optimizer):
+        check_choice(optimizer, "optimizer", tuple(optimizers))
+    check_float(lr, "lr", minimum=0.0, strict_min=True)
+    check_int(epochs, "epochs", minimum=1)
+    check_optional_int(batch_size, "batch_size", minimum=1)
+    check_optional_int(patience, "patience", minimum=1)
+    check_float(ridge, "ridge", minimum=0.0)
+    if step_rule is not None:
+        check_choice(step_rule, "step_rule", ("jang",))
+    check_float(rls_forgetting, "rls_forgetting", minimum=0.0, maximum=1.0, strict_min=True)
+
+
+def check_estimator_params(params: dict) -> None:
+    """Validate ``ANFISRegressor`` hyperparameters at ``fit`` time (sklearn convention)."""
+    check_choice(params["trainer"], "trainer", ("hybrid", "backprop"))
+    check_float(params["validation_fraction"], "validation_fraction", minimum=0.0, maximum=1.0)
+    if params["validation_fraction"] >= 1.0:
+        raise ValueError("validation_fraction must be < 1")
+    check_dtype(params["dtype"], "dtype")

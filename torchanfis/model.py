@@ -1,0 +1,509 @@
+"""The ANFIS model: fuzzify -> rules (log space) -> normalise (softmax) -> Sugeno consequents."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from . import _checks
+from .consequents import SugenoConsequents
+from .init import cluster_spreads, kmeans, subtractive_clustering
+from .lstsq import solve_dtype, solve_least_squares, solve_normal_equations
+from .membership import MEMBERSHIP_FUNCTIONS
+from .rules import GridRules, ScatterRules
+
+__all__ = ["ANFIS", "DEFAULT_MEMORY_BUDGET"]
+
+#: bytes allowed for the least-squares system (``n_features^2`` entries) or a design matrix
+DEFAULT_MEMORY_BUDGET = 2**31
+
+
+def _budget_error(n_rules: int, what: str, nbytes: float, budget: int, rules: str) -> ValueError:
+    hint = (
+        "use rules='scatter' (one MF per input per rule, n_rules chosen freely, e.g. "
+        "ANFIS.from_data(X, y, rules='scatter', n_rules=16)) or fewer MFs per input"
+        if rules == "grid"
+        else "use fewer rules"
+    )
+    return ValueError(
+        f"{n_rules} rules need {what} of {nbytes / 2**30:.2f} GiB, above the memory budget of "
+        f"{budget / 2**30:.2f} GiB; {hint} (or pass a larger memory_budget / a batch_size)"
+    )
+
+
+class ANFIS(nn.Module):
+    """Adaptive neuro-fuzzy inference system (Jang 1993), first- or zero-order Sugeno.
+
+    Layers: membership degrees ``mu_ij(x_i)`` -> log firing strengths
+    ``log w_r = sum_i log mu_{i, index[r, i]}`` -> normalised strengths ``wbar = softmax(log w)``
+    -> output ``y = sum_r wbar_r f_r(x)`` with linear (order 1) or constant (order 0) ``f_r``.
+
+    Parameters
+    ----------
+    n_inputs : int
+    n_mfs : int or sequence of int
+        MFs per input (grid rules). For ``rules="scatter"`` an int is the default ``n_rules``.
+    order : {0, 1}
+        Sugeno order.
+    n_outputs : int
+    mf : str
+        Key of :data:`~torchanfis.membership.MEMBERSHIP_FUNCTIONS`
+        (``"gaussian"``, ``"bell"``, ``"triangular"``, ``"sigmoid"``).
+    rules : {"grid", "scatter"}
+        Grid partition (``prod(n_mfs)`` rules, C order) or scatter (``n_rules`` rules, rule ``r``
+        uses MF ``r`` of every input).
+    n_rules : int, optional
+        Number of scatter rules.
+    input_ranges : array-like, shape (n_inputs, 2), optional
+        ``(low, high)`` per input for the initial uniform MFs (default ``[-1, 1]``). Scatter rules
+        built this way lie on the diagonal of the box; use :meth:`from_data` to cluster instead.
+    max_rules : int
+        Largest allowed rule count.
+    dtype, device : optional
+        Default: ``torch.get_default_dtype()`` and CPU.
+    memory_budget : int, optional
+        Bytes allowed for the least-squares normal matrix (``n_features^2`` entries in the solve
+        dtype); default :data:`DEFAULT_MEMORY_BUDGET` (2 GiB).
+
+    Attributes
+    ----------
+    n_inputs, n_outputs, n_rules, order : int
+    n_mfs : tuple of int
+        MFs per input.
+    membership : MembershipFunction
+    rules : GridRules or ScatterRules
+    consequents : SugenoConsequents
+
+    Raises
+    ------
+    ValueError
+        If the rule count exceeds ``max_rules`` or the least-squares system exceeds the memory
+        budget (the message states the rule count and suggests ``rules="scatter"``).
+    """
+
+    def __init__(
+        self,
+        n_inputs: int,
+        n_mfs: int | Sequence[int],
+        order: int = 1,
+        n_outputs: int = 1,
+        mf: str = "gaussian",
+        rules: str = "grid",
+        n_rules: int | None = None,
+        input_ranges: Any = None,
+        max_rules: int = 4096,
+        dtype: torch.dtype | str | None = None,
+        device: torch.device | str | None = None,
+        *,
+        memory_budget: int | None = None,
+    ) -> None:
+        super().__init__()
+        n_inputs, n_mfs_t, order, n_outputs, mf, rules, n_rules, max_rules = (
+            _checks.check_anfis_args(
+                n_inputs,
+                n_mfs,
+                order,
+                n_outputs,
+                mf,
+                rules,
+                n_rules,
+                max_rules,
+                MEMBERSHIP_FUNCTIONS,
+            )
+        )
+        dtype = _checks.check_dtype(dtype) or torch.get_default_dtype()
+        budget = (
+            DEFAULT_MEMORY_BUDGET
+            if memory_budget is None
+            else _checks.check_int(memory_budget, "memory_budget", minimum=1)
+        )
+        total_rules = math.prod(n_mfs_t) if rules == "grid" else n_rules
+        if total_rules > max_rules:
+            shape = " x ".join(map(str, n_mfs_t))
+            raise ValueError(
+                f"a grid of {shape} MFs gives {total_rules} rules, more than max_rules="
+                f"{max_rules}; use rules='scatter' (one MF per input per rule, n_rules chosen "
+                "freely) or fewer MFs per input, or raise max_rules"
+                if rules == "grid"
+                else f"n_rules={total_rules} exceeds max_rules={max_rules}"
+            )
+        n_features = total_rules * (n_inputs + 1 if order == 1 else 1)
+        device_t = torch.device(device) if device is not None else torch.device("cpu")
+        itemsize = torch.empty((), dtype=solve_dtype(device_t)).element_size()
+        if n_features**2 * itemsize > budget:
+            raise _budget_error(
+                total_rules,
+                f"a {n_features} x {n_features} least-squares system",
+                n_features**2 * itemsize,
+                budget,
+                rules,
+            )
+
+        if input_ranges is None:
+            lows = torch.full((n_inputs,), -1.0, dtype=dtype, device=device)
+            highs = torch.full((n_inputs,), 1.0, dtype=dtype, device=device)
+        else:
+            r = _checks.as_tensor(input_ranges, "input_ranges", dtype=dtype, device=device)
+            if r.shape != (n_inputs, 2):
+                raise ValueError(
+                    f"input_ranges must have shape (n_inputs={n_inputs}, 2), got {tuple(r.shape)}"
+                )
+            lows, highs = r[:, 0], r[:, 1]
+        cls = MEMBERSHIP_FUNCTIONS[mf]
+        membership = cls.uniform(lows, highs, n_mfs_t, dtype=dtype, device=device)
+        self._build(
+            n_inputs,
+            n_mfs_t,
+            order,
+            n_outputs,
+            mf,
+            rules,
+            total_rules,
+            max_rules,
+            membership,
+            dtype,
+            device,
+            budget,
+        )
+
+    def _build(
+        self,
+        n_inputs,
+        n_mfs,
+        order,
+        n_outputs,
+        mf,
+        rules,
+        n_rules,
+        max_rules,
+        membership,
+        dtype,
+        device,
+        budget,
+    ) -> None:
+        self.n_inputs = n_inputs
+        self.n_mfs = tuple(n_mfs)
+        self.order = order
+        self.n_outputs = n_outputs
+        self.mf = mf
+        self.rule_type = rules
+        self.n_rules = n_rules
+        self.max_rules = max_rules
+        self.memory_budget = budget
+        self.membership = membership
+        self.rules = (
+            GridRules(self.n_mfs) if rules == "grid" else ScatterRules(n_rules, n_inputs)
+        ).to(device=device, dtype=dtype)
+        self.consequents = SugenoConsequents(
+            n_inputs, n_rules, n_outputs, order, dtype=dtype, device=device
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.consequents.coefficients.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.consequents.coefficients.device
+
+    @property
+    def n_features(self) -> int:
+        """Columns of :meth:`design_matrix`."""
+        return self.consequents.n_features
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Constructor arguments (plain Python values) that rebuild this architecture."""
+        return {
+            "n_inputs": self.n_inputs,
+            "n_mfs": list(self.n_mfs),
+            "order": self.order,
+            "n_outputs": self.n_outputs,
+            "mf": self.mf,
+            "rules": self.rule_type,
+            "n_rules": self.n_rules if self.rule_type == "scatter" else None,
+            "max_rules": self.max_rules,
+            "dtype": str(self.dtype).replace("torch.", ""),
+            "memory_budget": self.memory_budget,
+        }
+
+    def premise_parameters(self) -> Iterator[nn.Parameter]:
+        """Parameters of the membership functions (trained by gradient)."""
+        return self.membership.parameters()
+
+    def consequent_parameters(self) -> Iterator[nn.Parameter]:
+        """The consequent coefficient tensor (trained by least squares in hybrid learning)."""
+        return self.consequents.parameters()
+
+    # ------------------------------------------------------------------ layers
+    # Internals work batch-last (xt: (n_inputs, N)), which vectorises along the batch on CPU;
+    # the public methods take and return batch-first tensors with any leading shape.
+    def _to_t(self, x: Tensor) -> tuple[Tensor, tuple[int, ...]]:
+        return x.reshape(-1, self.n_inputs).T.contiguous(), tuple(x.shape[:-1])
+
+    def _log_firing_t(self, xt: Tensor) -> Tensor:
+        """(n_inputs, N) -> log firing strengths (n_rules, N)."""
+        return self.rules._forward_t(self.membership._log_t(xt))
+
+    def _wbar_t(self, xt: Tensor) -> Tensor:
+        """(n_inputs, N) -> normalised firing strengths (n_rules, N) (softmax over rules)."""
+        return torch.softmax(self._log_firing_t(xt), dim=0)
+
+    def _design(self, x: Tensor) -> Tensor:
+        xt, batch = self._to_t(x)
+        a_t = self.consequents._design_t(xt, self._wbar_t(xt))
+        return a_t.T.reshape(*batch, self.n_features)
+
+    def _predict_t(self, xt: Tensor) -> Tensor:
+        """(n_inputs, N) -> outputs (n_outputs, N), via the rule outputs (no design matrix)."""
+        return self.consequents._output_t(xt, self._wbar_t(xt))
+
+    def log_firing_strengths(self, x: Tensor) -> Tensor:
+        """Log firing strengths, shape (..., n_rules); finite for any finite ``x``.
+
+        Parameters
+        ----------
+        x : Tensor, shape (..., n_inputs)
+        """
+        x = _checks.check_model_input(x, self.n_inputs, self.dtype)
+        xt, batch = self._to_t(x)
+        return self._log_firing_t(xt).T.reshape(*batch, self.n_rules)
+
+    def firing_strengths(self, x: Tensor) -> Tensor:
+        """Raw firing strengths ``w_r = prod_i mu_i`` (may underflow to 0), shape (..., n_rules)."""
+        return self.log_firing_strengths(x).exp()
+
+    def normalized_firing(self, x: Tensor) -> Tensor:
+        """Normalised firing strengths (softmax of the log strengths), shape (..., n_rules).
+
+        Always finite, in [0, 1] and summing to 1, even far from every MF centre.
+        """
+        x = _checks.check_model_input(x, self.n_inputs, self.dtype)
+        xt, batch = self._to_t(x)
+        return self._wbar_t(xt).T.reshape(*batch, self.n_rules)
+
+    def design_matrix(self, x: Tensor) -> Tensor:
+        """Least-squares regressors, shape (..., n_features).
+
+        ``n_features = n_rules * (n_inputs + 1)`` (order 1; column ``r * (n_inputs + 1) + j``
+        is ``wbar_r * [x, 1]_j``) or ``n_rules`` (order 0), so that
+        ``design_matrix(x) @ consequents.coefficients.reshape(-1, n_outputs) == forward(x)``.
+        """
+        x = _checks.check_model_input(x, self.n_inputs, self.dtype)
+        return self._design(x)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Model output ``design_matrix(x) @ coefficients.reshape(-1, n_outputs)``.
+
+        Parameters
+        ----------
+        x : Tensor, shape (..., n_inputs)
+            Same dtype as the model (no NaN check here, for speed; the trainers check data).
+
+        Returns
+        -------
+        Tensor, shape (..., n_outputs)
+        """
+        x = _checks.check_model_input(x, self.n_inputs, self.dtype)
+        return self._design(x) @ self.consequents.flat_coefficients()
+
+    def rule_outputs(self, x: Tensor) -> Tensor:
+        """Consequent output of every rule, shape (..., n_rules, n_outputs)."""
+        x = _checks.check_model_input(x, self.n_inputs, self.dtype)
+        return self.consequents.rule_outputs(x)
+
+    @torch.no_grad()
+    def fit_consequents(self, X: Tensor, y: Tensor, ridge: float = 0.0) -> Tensor:
+        """Set the consequents to the least-squares solution for the current premises.
+
+        Parameters
+        ----------
+        X : Tensor, shape (n_samples, n_inputs)
+        y : Tensor, shape (n_samples,) or (n_samples, n_outputs)
+        ridge : float
+
+        Returns
+        -------
+        Tensor, shape (n_features, n_outputs)
+            The solution (also copied into ``consequents.coefficients``).
+        """
+        X, Y, _ = _checks.check_xy(
+            X,
+            y,
+            n_inputs=self.n_inputs,
+            n_outputs=self.n_outputs,
+            dtype=self.dtype,
+            device=self.device,
+        )
+        n = X.shape[0]
+        rows = max(1, self.memory_budget // (self.n_features * self.dtype.itemsize))
+        if n <= rows:
+            c = solve_least_squares(self._design(X), Y, ridge)
+        else:  # accumulate the normal equations over chunks that fit the memory budget
+            work = solve_dtype(self.device)
+            G = torch.zeros(self.n_features, self.n_features, dtype=work, device=self.device)
+            r = torch.zeros(self.n_features, self.n_outputs, dtype=work, device=self.device)
+            for s in range(0, n, rows):
+                A = self._design(X[s : s + rows]).to(work)
+                G += A.mT @ A
+                r += A.mT @ Y[s : s + rows].to(work)
+            c = solve_normal_equations(G, r, ridge).to(self.dtype)
+        self.consequents.coefficients.copy_(c.reshape(self.consequents.coefficients.shape))
+        return c
+
+    def check_design_budget(self, n_samples: int) -> None:
+        """Raise ``ValueError`` if a design matrix for ``n_samples`` rows exceeds the budget."""
+        nbytes = n_samples * self.n_features * self.dtype.itemsize
+        if nbytes > self.memory_budget:
+            raise _budget_error(
+                self.n_rules,
+                f"a {n_samples} x {self.n_features} design matrix",
+                nbytes,
+                self.memory_budget,
+                self.rule_type,
+            )
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_data(
+        cls,
+        X: Any,
+        y: Any,
+        n_mfs: int | Sequence[int] = 3,
+        order: int = 1,
+        mf: str = "gaussian",
+        rules: str = "grid",
+        n_rules: int | None = None,
+        init: str | None = None,
+        seed: int | None = 0,
+        *,
+        radius: float = 0.5,
+        ridge: float = 1e-8,
+        max_rules: int = 4096,
+        memory_budget: int | None = None,
+        device: torch.device | str | None = None,
+    ) -> ANFIS:
+        """Build an ANFIS whose MFs cover the data, with least-squares consequents.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_samples, n_inputs)
+            Inputs; dtype (float tensors/arrays keep theirs) and device define the model's.
+        y : array-like, shape (n_samples,) or (n_samples, n_outputs)
+        n_mfs : int or sequence of int
+            MFs per input (grid); for scatter an int is the default ``n_rules``.
+        order, mf, rules, n_rules :
+            As for :class:`ANFIS`.
+        init : {"grid", "kmeans", "subtractive"}, optional
+            ``"grid"`` (default for grid rules): evenly over ``[min, max]`` of each input.
+            ``"kmeans"`` (default for scatter): grid rules get per-input 1-D k-means centres,
+            scatter rules one rule per k-means cluster (spreads from the cluster's members).
+            ``"subtractive"`` (scatter only): Chiu's subtractive clustering; it chooses the number
+            of rules (at most ``n_rules`` if given) and uses spreads ``radius*range/sqrt(8)``.
+        seed : int or None
+            Seed of the clustering's private generator.
+        radius : float
+            Influence radius of subtractive clustering (unit-hypercube units).
+        ridge : float
+            Ridge weight of the initial consequent fit.
+        max_rules, memory_budget, device :
+            As for :class:`ANFIS` (``device`` defaults to that of ``X``).
+
+        Returns
+        -------
+        ANFIS
+        """
+        X_t, Y_t, _ = _checks.check_xy(X, y, device=device)
+        n_samples, n_inputs = X_t.shape
+        rules = _checks.check_choice(rules, "rules", ("grid", "scatter"))
+        init = _checks.check_init(init, rules)
+        if mf == "sigmoid" and init != "grid":
+            raise ValueError(
+                f"init={init!r} places bell-shaped MFs; mf='sigmoid' needs init='grid'"
+            )
+        lows = X_t.min(0).values
+        highs = X_t.max(0).values
+        flat = highs <= lows  # constant inputs: give them a unit range
+        highs = torch.where(flat, lows + 0.5, highs)
+        lows = torch.where(flat, lows - 0.5, lows)
+
+        if rules == "scatter" and init == "subtractive":
+            max_c = _checks.check_optional_int(n_rules, "n_rules", minimum=1)
+            centers, spread = subtractive_clustering(X_t, radius, max_clusters=max_c)
+            n_rules = centers.shape[0]
+            spreads = spread.unsqueeze(0).expand_as(centers)
+            n_mfs = n_rules
+        elif rules == "scatter":
+            if n_rules is None:
+                n_rules = _checks.check_int(n_mfs, "n_mfs", minimum=1)
+            n_rules = _checks.check_int(n_rules, "n_rules", minimum=1)
+            if n_rules > n_samples:
+                raise ValueError(f"n_rules={n_rules} exceeds the number of samples {n_samples}")
+            centers, labels = kmeans(X_t, n_rules, seed=seed)
+            spreads = cluster_spreads(X_t, centers, labels)
+            n_mfs = n_rules
+
+        model = cls(
+            n_inputs,
+            n_mfs,
+            order=order,
+            n_outputs=Y_t.shape[1],
+            mf=mf,
+            rules=rules,
+            n_rules=n_rules if rules == "scatter" else None,
+            input_ranges=torch.stack([lows, highs], -1),
+            max_rules=max_rules,
+            dtype=X_t.dtype,
+            device=X_t.device,
+            memory_budget=memory_budget,
+        )
+        mf_cls = MEMBERSHIP_FUNCTIONS[model.mf]
+        if rules == "scatter":
+            model.membership = mf_cls.from_centers_spreads(
+                centers.mT.contiguous(), spreads.mT.contiguous()
+            )
+        elif init == "kmeans":
+            width = max(model.n_mfs)
+            C = torch.empty(n_inputs, width, dtype=X_t.dtype, device=X_t.device)
+            S = torch.empty_like(C)
+            for i, n in enumerate(model.n_mfs):
+                col = X_t[:, i : i + 1]
+                n_eff = min(n, int(torch.unique(col).numel()))
+                if n_eff < n:
+                    raise ValueError(
+                        f"input {i} has only {n_eff} distinct values, fewer than n_mfs[{i}]={n}"
+                    )
+                c, lab = kmeans(col, n, seed=seed)
+                s = cluster_spreads(col, c, lab)
+                order_ = c[:, 0].argsort()
+                C[i, :n], S[i, :n] = c[order_, 0], s[order_, 0]
+                C[i, n:], S[i, n:] = C[i, n - 1], S[i, n - 1]
+            model.membership = mf_cls.from_centers_spreads(C, S)
+        model.fit_consequents(X_t, Y_t, ridge=ridge)
+        return model
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path) -> None:
+        """Save config + state_dict atomically (see :func:`torchanfis.io.save`)."""
+        from .io import save
+
+        save(self, path)
+
+    @classmethod
+    def load(cls, path, map_location=None) -> ANFIS:
+        """Load a model written by :meth:`save` (see :func:`torchanfis.io.load`)."""
+        from .io import load
+
+        return load(path, map_location=map_location)
+
+    def extra_repr(self) -> str:
+        return (
+            f"n_inputs={self.n_inputs}, n_mfs={self.n_mfs}, n_rules={self.n_rules}, "
+            f"order={self.order}, n_outputs={self.n_outputs}, mf={self.mf!r}, "
+            f"rules={self.rule_type!r}"
+        )

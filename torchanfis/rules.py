@@ -1,0 +1,155 @@
+"""Rule layer (ANFIS layers 2-3): log firing strengths and their normalisation.
+
+Firing strengths use the product T-norm, computed in log space: the log firing strength of rule
+``r`` is ``sum_i log mu_{i, index[r, i]}(x_i)``. Normalisation is a softmax over rules
+(log-sum-exp), so the normalised strengths are finite and sum to one even when every raw
+strength underflows to zero (inputs far from every centre).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+from . import _checks
+
+__all__ = ["GridRules", "ScatterRules", "normalize_log_firing"]
+
+
+def normalize_log_firing(log_w: Tensor) -> Tensor:
+    """Normalised firing strengths ``w_r / sum_s w_s`` from log strengths (softmax).
+
+    Parameters
+    ----------
+    log_w : Tensor, shape (..., n_rules)
+        Finite log firing strengths.
+
+    Returns
+    -------
+    Tensor, shape (..., n_rules)
+        In [0, 1], summing to 1 along the last axis.
+    """
+    return torch.softmax(log_w, dim=-1)
+
+
+class _Rules(nn.Module):
+    """Common interface: ``index`` buffer (n_rules, n_inputs) of MF indices per rule."""
+
+    index: Tensor
+
+    def __init__(self, n_mfs: tuple[int, ...], index: Tensor) -> None:
+        super().__init__()
+        self.n_mfs = n_mfs
+        self.n_inputs = len(n_mfs)
+        self.n_rules = int(index.shape[0])
+        self.register_buffer("index", index)
+        width = max(n_mfs)
+        offsets = torch.arange(self.n_inputs, dtype=torch.long) * width
+        # flat index into log_mu.flatten(-2) of shape (..., n_inputs * width); derived, not saved
+        self.register_buffer("_flat_index", index + offsets, persistent=False)
+
+    def forward(self, log_mu: Tensor) -> Tensor:
+        """Log firing strengths.
+
+        Parameters
+        ----------
+        log_mu : Tensor, shape (..., n_inputs, n_mfs)
+            Log membership degrees.
+
+        Returns
+        -------
+        Tensor, shape (..., n_rules)
+            ``log_w[..., r] = sum_i log_mu[..., i, index[r, i]]``.
+        """
+        return log_mu.flatten(-2)[..., self._flat_index].sum(-1)
+
+    def _forward_t(self, log_mu_t: Tensor) -> Tensor:
+        """Batch-last kernel: (n_inputs, n_mfs, N) -> (n_rules, N)."""
+        return self(log_mu_t.permute(2, 0, 1)).T
+
+    def extra_repr(self) -> str:
+        return f"n_inputs={self.n_inputs}, n_rules={self.n_rules}"
+
+
+class GridRules(_Rules):
+    """Grid partition: one rule per combination of MFs, ``n_rules = prod(n_mfs)``.
+
+    Rule ``r`` enumerates the MF index tuples in C order (the last input varies fastest), i.e.
+    ``index[r] == list(itertools.product(*map(range, n_mfs)))[r]``.
+
+    Parameters
+    ----------
+    n_mfs : sequence of int
+        MFs per input (each >= 1).
+
+    Attributes
+    ----------
+    index : Tensor, shape (n_rules, n_inputs), int64
+        Registered buffer (follows ``.to(device)`` and is saved in ``state_dict``).
+    """
+
+    def __init__(self, n_mfs: Sequence[int]) -> None:
+        if isinstance(n_mfs, int):
+            raise TypeError("n_mfs must be a sequence with one MF count per input")
+        counts = _checks.check_n_mfs(list(n_mfs), len(n_mfs))
+        if len(counts) == 0:
+            raise ValueError("n_mfs must have at least one input")
+        grids = torch.meshgrid(*[torch.arange(n) for n in counts], indexing="ij")
+        index = torch.stack([g.reshape(-1) for g in grids], -1)
+        super().__init__(counts, index)
+        self.n_rules = math.prod(counts)
+        # 0/1 selection matrix, log_w = log_mu.flatten(-2) @ selection: one BLAS call forward
+        # and backward, and exact since every log-degree is finite. Derived, so not saved.
+        rows = self._flat_index
+        cols = torch.arange(self.n_rules).unsqueeze(-1).expand_as(rows)
+        selection = torch.zeros(rows.shape[1] * max(counts), self.n_rules)
+        selection[rows, cols] = 1.0
+        self.register_buffer("selection", selection, persistent=False)
+        self.register_buffer("_selection_t", selection.T.contiguous(), persistent=False)
+
+    def forward(self, log_mu: Tensor) -> Tensor:
+        """Log firing strengths, shape (..., n_rules), as ``log_mu.flatten(-2) @ selection``.
+
+        Parameters
+        ----------
+        log_mu : Tensor, shape (..., n_inputs, max(n_mfs))
+        """
+        flat = log_mu.flatten(-2)
+        return flat @ self.selection.to(flat.dtype)
+
+    def _forward_t(self, log_mu_t: Tensor) -> Tensor:
+        """Batch-last kernel: (n_inputs, n_mfs, N) -> (n_rules, N), one matrix product."""
+        flat = log_mu_t.flatten(0, 1)
+        return self._selection_t.to(flat.dtype) @ flat
+
+
+class ScatterRules(_Rules):
+    """Scatter partition: rule ``r`` uses MF ``r`` of every input (one MF per input per rule).
+
+    Each input therefore carries ``n_rules`` MFs; typical initialisation is by clustering.
+
+    Parameters
+    ----------
+    n_rules : int
+    n_inputs : int
+    """
+
+    def __init__(self, n_rules: int, n_inputs: int) -> None:
+        n_rules = _checks.check_int(n_rules, "n_rules", minimum=1)
+        n_inputs = _checks.check_int(n_inputs, "n_inputs", minimum=1)
+        index = torch.arange(n_rules).unsqueeze(-1).expand(n_rules, n_inputs).contiguous()
+        super().__init__((n_rules,) * n_inputs, index)
+
+    def forward(self, log_mu: Tensor) -> Tensor:
+        """Log firing strengths ``log_mu.sum(-2)``, shape (..., n_rules)."""
+        return log_mu.sum(-2)
+
+    def _forward_t(self, log_mu_t: Tensor) -> Tensor:
+        """Batch-last kernel: (n_inputs, n_rules, N) -> (n_rules, N)."""
+        return log_mu_t.sum(0)
+
+
+RULES = {"grid": GridRules, "scatter": ScatterRules}
