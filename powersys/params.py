@@ -170,13 +170,14 @@ class WindFarm:
     pitch_rate: float = 10.0  #: pitch rate limit [deg/s]
     Kp_pitch: float = 150.0  #: pitch PI proportional gain on the speed error [deg/pu]
     Ki_pitch: float = 25.0  #: pitch PI integral gain [deg/(pu s)]
+    T_antiwindup: float = 1.0  #: back-calculation time constant of the pitch PI [s]
     power_factor_q: float = 0.0  #: reactive output as a fraction of active output (0: unity pf)
     cp_model: str = "slootweg"  #: ``"slootweg"`` (design default) or ``"matlab"``
 
     def __post_init__(self) -> None:
         _require_positive(
             self, "S_rated", "H_w", "T_conv", "v_cut_in", "v_rated", "v_cut_out", "v_sync",
-            "omega_min", "omega_max", "beta_max", "T_pitch", "pitch_rate",
+            "omega_min", "omega_max", "beta_max", "T_pitch", "pitch_rate", "T_antiwindup",
         )
         _require_nonnegative(self, "Kp_pitch", "Ki_pitch")
         if not math.isfinite(self.power_factor_q):

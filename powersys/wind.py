@@ -11,7 +11,7 @@ z_pitch)`` (see :data:`STATE_NAMES`)::
     d P_w/dt     = (P_ref(omega_r) - P_w) / T_conv               (P_ref: MPPT curve, mppt_power)
     e            = omega_r - omega_rated
     beta_cmd     = clamp(Kp_pitch e + z_pitch, 0, beta_max)
-    d z_pitch/dt = Ki_pitch e, or 0 while the command is saturated in the direction of e
+    d z_pitch/dt = Ki_pitch e + (beta_cmd - (Kp_pitch e + z_pitch)) / T_antiwindup
     d beta/dt    = clamp((beta_cmd - beta) / T_pitch, -pitch_rate, pitch_rate)
 
 Outside ``[v_cut_in, v_cut_out]`` the farm is off: no output and all derivatives zero (states
@@ -330,8 +330,10 @@ def derivatives(farm: WindFarm, x_w: Tensor, v: Tensor | float) -> tuple[Tensor,
 
     See the module docstring for the equations. The rotor speed in the torque divisions is
     clamped to ``[0.5 omega_min, 1.2 omega_max]`` (:data:`OMEGA_TORQUE_CLAMP`), inactive for any
-    sane trajectory. Pitch anti-windup is conditional integration: ``d z/dt = 0`` while
-    ``Kp e + z <= 0`` with ``e < 0``, or ``Kp e + z >= beta_max`` with ``e > 0``. Where ``v`` is
+    sane trajectory. Pitch anti-windup is back-calculation (Åström & Hägglund 2006, §3.5): the
+    integrator is pulled back by ``(beta_cmd - raw) / T_antiwindup`` while the command saturates,
+    so below rated it settles at ``z = (Ki T_aw - Kp) e`` with a stable mode ``-1/T_aw`` instead of
+    freezing (a frozen integrator is an exact zero eigenvalue of the linearisation). Where ``v`` is
     outside ``[v_cut_in, v_cut_out]`` the farm is off: ``P_out = Q_out = 0`` and ``dx_w = 0``.
 
     Parameters
@@ -376,8 +378,7 @@ def derivatives(farm: WindFarm, x_w: Tensor, v: Tensor | float) -> tuple[Tensor,
     e = omega - farm.omega_rated
     raw = farm.Kp_pitch * e + z
     beta_cmd = raw.clamp(0.0, farm.beta_max)
-    freeze = ((raw <= 0.0) & (e < 0.0)) | ((raw >= farm.beta_max) & (e > 0.0))
-    d_z = torch.where(freeze, torch.zeros_like(e), farm.Ki_pitch * e)
+    d_z = farm.Ki_pitch * e + (beta_cmd - raw) / farm.T_antiwindup
     d_beta = ((beta_cmd - beta) / farm.T_pitch).clamp(-farm.pitch_rate, farm.pitch_rate)
 
     dx = torch.stack((d_omega, d_p, d_beta, d_z), dim=-1)
@@ -420,6 +421,13 @@ def _bisect(fn: Callable[[Tensor], Tensor], lo: Tensor, hi: Tensor) -> Tensor:
         lo = torch.where(pos, mid, lo)
         hi = torch.where(pos, hi, mid)
     return torch.where(fn(lo).abs() <= fn(hi).abs(), lo, hi)
+
+
+def _pitch_integrator_equilibrium(farm: WindFarm, omega: Tensor, beta: Tensor,
+                                  pitched: Tensor) -> Tensor:
+    e = omega - farm.omega_rated
+    saturated = (farm.Ki_pitch * farm.T_antiwindup - farm.Kp_pitch) * e
+    return torch.where(pitched, beta, saturated)
 
 
 def equilibrium(farm: WindFarm, v: Tensor | float) -> dict[str, Tensor]:
@@ -507,7 +515,9 @@ def equilibrium(farm: WindFarm, v: Tensor | float) -> dict[str, Tensor]:
         "omega_r": omega,
         "P_w": p_w,
         "beta": beta,
-        "z_pitch": beta.clone(),
+        # back-calculation steady state: z = beta where the PI is unsaturated (e = 0), else the
+        # value that balances Ki e against the pull-back, z = (Ki T_aw - Kp) e
+        "z_pitch": _pitch_integrator_equilibrium(farm, omega, beta, pitched),
         "P_aero": aero_power(farm, omega, beta, vd),
         "lam": lam,
     }

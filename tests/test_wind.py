@@ -254,12 +254,12 @@ def test_derivatives_against_hand_computed_values():
     cases = torch.tensor(
         [
             [1.30, 0.9, 0.0, 1.0],  # e = 0.05: command 8.5 deg, servo rate-limited to +10 deg/s
-            [1.00, 0.5, 2.0, 5.0],  # raw = -32.5 < 0 with e < 0: frozen integrator, beta -> 0
+            [1.00, 0.5, 2.0, 5.0],  # raw = -32.5 < 0: command 0, integrator pulled back up
             [1.00, 0.5, 2.0, 50.0],  # raw = 12.5 in range: integrator unwinds at Ki e
-            [1.50, 0.9, 29.0, 30.0],  # raw >= beta_max with e > 0: frozen, command = beta_max
+            [1.50, 0.9, 29.0, 30.0],  # raw = 67.5 >= beta_max: command 30, pulled back down
             [0.10, 0.2, 0.0, 0.0],  # torque division clamped at 0.5 omega_min
-            [1.30, 0.9, 0.0, -20.0],  # raw = -12.5 <= 0 but e > 0: integrates up (leaves 0)
-            [1.20, 0.9, 29.0, 40.0],  # raw = 32.5 >= beta_max but e < 0: integrates down
+            [1.30, 0.9, 0.0, -20.0],  # raw = -12.5 <= 0 and e > 0: both terms push z up
+            [1.20, 0.9, 29.0, 40.0],  # raw = 32.5 >= beta_max and e < 0: both push z down
         ],
         dtype=F64,
     )
@@ -278,9 +278,12 @@ def test_derivatives_against_hand_computed_values():
         rtol=1e-12,
         atol=1e-14,
     )
+    # back-calculation: Ki e + (beta_cmd - raw) / T_antiwindup with Ki = 25, T_antiwindup = 1 s
     torch.testing.assert_close(
         dx[:, 3],
-        torch.tensor([25 * 0.05, 0.0, -25 * 0.25, 0.0, 0.0, 25 * 0.05, -25 * 0.05], dtype=F64),
+        torch.tensor([25 * 0.05, 25 * -0.25 + 32.5, -25 * 0.25, 25 * 0.25 + (30.0 - 67.5),
+                      25 * -1.15 + 172.5, 25 * 0.05 + 12.5, 25 * -0.05 + (30.0 - 32.5)],
+                     dtype=F64),
         rtol=1e-12,
         atol=1e-14,
     )
@@ -348,16 +351,12 @@ def test_linearised_farm_is_stable(v):
     lam, vec = torch.linalg.eig(a)
     rotor = int(torch.argmax(vec[0].abs() * torch.linalg.inv(vec)[:, 0].abs()))  # participation
     assert float(lam[rotor].real) < -0.1
-    pitch_active = v > FARM.v_rated
-    if pitch_active:
-        assert (lam.real < -0.1).all()
-    else:
-        # below rated the pitch integrator is frozen by the anti-windup: one exact zero mode,
-        # whose eigenvector is z_pitch alone; every other mode is stable
-        zero = lam.abs() < 1e-12
-        assert int(zero.sum()) == 1 and (lam.real[~zero] < -0.1).all()
-        z_vec = vec[:, zero].abs().flatten()
-        assert float(z_vec[3]) == pytest.approx(1.0) and float(z_vec[:3].max()) < 1e-12
+    # every mode is stable, below rated too: the back-calculation anti-windup gives the pitch
+    # integrator the mode -1/T_antiwindup instead of a frozen (zero) eigenvalue
+    assert (lam.real < -0.1).all()
+    if v <= FARM.v_rated:
+        assert bool(torch.isclose(lam.real, torch.tensor(-1.0 / FARM.T_antiwindup, dtype=F64),
+                                  atol=1e-9).any())
 
 
 def test_rk4_wind_steps_settle_on_new_equilibria():
