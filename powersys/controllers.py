@@ -205,9 +205,10 @@ class CPSS(LeadLag):
            with the AVR alone.
         2. Split its phase lag equally between two lead-lag stages with the given ``T2 = T4``:
            ``atan(ω_n T1) - atan(ω_n T2) = lag / 2``.
-        3. Choose the gain for a damping-torque coefficient ``D = K |GEP| |G_c|`` that would give
-           the target damping ``ζ = D / (2 sqrt(K_s M ω_b))`` of the swing mode (``K_s``: the
-           synchronising coefficient), which the caller can check by eigen-analysis.
+        3. Start the gain from the damping-torque estimate ``D = K |GEP| |G_c|`` for the target
+           ``ζ = D / (2 sqrt(K_s M ω_b))`` (``K_s``: synchronising coefficient), then set it by
+           bisection on the closed-loop eigenvalues so the swing mode reaches ``zeta_target``
+           (or, if it cannot, the gain of maximum damping up to 20x the estimate).
 
         Parameters
         ----------
@@ -261,11 +262,40 @@ class CPSS(LeadLag):
         unit = cls(K=1.0, Tw=Tw, T1=T1, T2=T2, T3=T3, T4=T4)
         comp = abs(complex(unit.frequency_response(torch.tensor([omega_n]))[..., 0]))
         D_target = 2 * zeta_target * math.sqrt(max(K_s, 1e-9) * g.M * g.omega_b)
-        K = D_target / (abs(complex(gep)) * comp)
+        K_torque = D_target / (abs(complex(gep)) * comp)
+        K = _gain_for_damping(lin, unit, zeta_target, K_torque)
         pss = cls(K=K, Tw=Tw, T1=T1, T2=T2, T3=T3, T4=T4, limits=limits)
         pss.design_info = {"omega_n": omega_n, "phase_lag_deg": math.degrees(lag),
-                           "gep_abs": abs(complex(gep)), "K_s": K_s, "zeta_target": zeta_target}
+                           "gep_abs": abs(complex(gep)), "K_s": K_s, "zeta_target": zeta_target,
+                           "K_damping_torque": K_torque}
         return pss
+
+
+def _gain_for_damping(lin, unit: LeadLag, zeta_target: float, K_start: float) -> float:
+    """Smallest gain in (0, 20 K_start] whose closed-loop swing mode reaches ``zeta_target``."""
+    from .modal import modal_analysis
+    from .objectives import closed_loop_matrix
+
+    grid = torch.linspace(0.0, 20.0 * K_start, 201, dtype=torch.float64)[1:]
+    trial = LeadLag(K=grid, Tw=unit.Tw.detach(), T1=unit.T1.detach(), T2=unit.T2.detach(),
+                    T3=unit.T3.detach(), T4=unit.T4.detach(), trainable=())
+    with torch.no_grad():
+        A = closed_loop_matrix(lin, pss=trial)
+        names = lin.state_names + tuple(f"pss.{n}" for n in LeadLag.state_names)
+        zeta = modal_analysis(A, names).em_damping
+    reached = torch.nonzero(zeta >= zeta_target)
+    if len(reached) == 0:
+        return float(grid[torch.argmax(zeta)])
+    hi = float(grid[reached[0, 0]])
+    lo = float(grid[reached[0, 0] - 1]) if reached[0, 0] > 0 else 0.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        trial = LeadLag(K=mid, Tw=unit.Tw.detach(), T1=unit.T1.detach(), T2=unit.T2.detach(),
+                        T3=unit.T3.detach(), T4=unit.T4.detach(), trainable=())
+        with torch.no_grad():
+            z = modal_analysis(closed_loop_matrix(lin, pss=trial), names).em_damping
+        lo, hi = (mid, hi) if float(z) < zeta_target else (lo, mid)
+    return hi
 
 
 class ANFISController(nn.Module):
@@ -329,6 +359,31 @@ class ANFISController(nn.Module):
         flat = features.reshape(-1, 2)
         rest = self.anfis(torch.zeros_like(flat[:1]))
         return (self.anfis(flat) - rest)[:, 0].reshape(shape)
+
+    def to_dict(self) -> dict:
+        """Gains, limits and the ANFIS (config + state_dict as lists) for JSON."""
+        return {
+            "k_e": self.k_e.detach().tolist(), "k_de": self.k_de.detach().tolist(),
+            "k_u": self.k_u.detach().tolist(), "limits": list(self.limits),
+            "anfis": {"config": self.anfis.config,
+                      "state_dict": {k: v.detach().tolist()
+                                     for k, v in self.anfis.state_dict().items()}},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ANFISController:
+        """Inverse of :meth:`to_dict` (same outputs to rounding of the JSON floats: none)."""
+        config = dict(data["anfis"]["config"])
+        anfis = ANFIS(**config)
+        reference = anfis.state_dict()
+        state = {k: torch.as_tensor(v, dtype=reference[k].dtype)
+                 for k, v in data["anfis"]["state_dict"].items()}
+        anfis.load_state_dict(state)
+        limits = data.get("limits")
+        if limits is not None and all(math.isinf(v) for v in limits):
+            limits = None
+        return cls(k_e=data["k_e"], k_de=data["k_de"], k_u=data["k_u"], limits=limits,
+                   anfis=anfis, dtype=anfis.dtype)
 
     def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
         """No states: returns an empty ``dz`` (..., 0) and the output (...)."""

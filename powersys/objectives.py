@@ -134,7 +134,7 @@ def closed_loop_eigenvalues(plant: LinearModel, pss=None, tcsc=None) -> Tensor:
 
 
 def eigen_objective(eigenvalues: Tensor, *, sigma0: float = -2.0, zeta0: float = 0.3,
-                    a: float = 10.0, eps: float = 1e-2, min_freq_hz: float = 0.05,
+                    a: float = 10.0, eps: float = 1e-2, min_freq_hz: float = 0.2,
                     reduce_dims: int = 1) -> Tensor:
     """Abido-style eigenvalue objective over oscillatory modes (module docstring).
 
@@ -145,8 +145,10 @@ def eigen_objective(eigenvalues: Tensor, *, sigma0: float = -2.0, zeta0: float =
     sigma0, zeta0, a, eps : float
         Real-part and damping thresholds, the damping weight and the tie-breaker weight.
     min_freq_hz : float
-        Modes below this frequency count as non-oscillatory and are ignored (the washout's real
-        pole, the field and farm modes cannot be moved by a damping controller).
+        Modes below this frequency are ignored: the objective is about the electromechanical
+        band (0.2-2 Hz); below it lie the washout's real pole and the farm's rotor/pitch mode
+        (about 0.16 Hz above rated), which no damping controller on the generator moves and which
+        would otherwise put a constant floor under ``J``.
     reduce_dims : int
         How many trailing batch dims (operating points etc.) are summed over.
 
@@ -158,7 +160,9 @@ def eigen_objective(eigenvalues: Tensor, *, sigma0: float = -2.0, zeta0: float =
     sigma = eigenvalues.real
     omega = eigenvalues.imag.abs()
     osc = omega > 2 * torch.pi * min_freq_hz
-    zeta = -sigma / torch.sqrt(sigma**2 + omega**2).clamp_min(1e-12)
+    # |λ| by complex abs (zero subgradient at λ = 0): a sqrt would give 0 * inf = NaN gradients
+    # through the masked-out branches below for the farm's exact zero eigenvalue
+    zeta = -sigma / eigenvalues.abs().clamp_min(1e-12)
     zero = torch.zeros_like(sigma)
     term_sigma = torch.where(osc & (sigma >= sigma0), (sigma0 - sigma) ** 2, zero).sum(-1)
     term_zeta = torch.where(osc & (zeta <= zeta0), (zeta0 - zeta) ** 2, zero).sum(-1)
@@ -217,7 +221,8 @@ def itae_objective(make_loop: Callable[[], ClosedLoop], disturbances: Sequence[D
     Tensor, shape (...)
     """
     loop = make_loop()
-    res = simulate(loop, list(disturbances), t_end=t_end, dt=dt, compile=compile)
+    res = simulate(loop, list(disturbances), t_end=t_end, dt=dt, compile=compile,
+                   warn_diverged=False)
     J = itae(res.t, res.domega) + diverged_penalty * res.diverged.to(res.t.dtype)
     for _ in range(reduce_dims):
         J = J.sum(-1)

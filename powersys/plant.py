@@ -179,7 +179,8 @@ class ClosedLoop(nn.Module):
         -------
         dx : Tensor, shape (..., n_states)
         aux : dict of Tensor, each (...)
-            ``Pe``, ``Vt``, ``Vm``, ``Vmd``, ``Vmq``, ``residual``, ``u_pss``, ``u_tcsc``.
+            ``Pe``, ``Vt``, ``Vm``, ``Vmd``, ``Vmq``, ``residual``, ``u_pss``, ``u_tcsc``,
+            ``domega_dot``.
         """
         case = self.case
         g, e, t = case.generator, case.exciter, case.tcsc
@@ -214,7 +215,8 @@ class ClosedLoop(nn.Module):
             batch = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
             dx = torch.cat([p.expand(*batch, p.shape[-1]) for p in pieces], dim=-1)
         aux = {"Pe": Pe, "Vt": Vt, "Vm": sol.Vm, "Vmd": sol.Vmd, "Vmq": sol.Vmq,
-               "residual": sol.residual, "u_pss": u_pss, "u_tcsc": u_tcsc}
+               "residual": sol.residual, "u_pss": u_pss, "u_tcsc": u_tcsc,
+               "domega_dot": omega_dot}
         return dx, aux
 
     @staticmethod

@@ -163,6 +163,8 @@ class SimulationResult:
         Generator electrical power, terminal and bus-m voltage magnitudes [pu].
     u_pss, u_tcsc : Tensor, shape (..., n_t)
         Controller outputs.
+    domega_dot : Tensor, shape (..., n_t)
+        Rotor acceleration dω/dt [pu/s] (the controllers' second measurement).
     diverged : Tensor of bool, shape (...)
         Loss of synchronism / divergence flag; such elements are frozen after ``t_diverged``.
     t_diverged : Tensor, shape (...)
@@ -177,6 +179,7 @@ class SimulationResult:
     Vm: Tensor
     u_pss: Tensor
     u_tcsc: Tensor
+    domega_dot: Tensor
     diverged: Tensor
     t_diverged: Tensor
 
@@ -184,7 +187,7 @@ class SimulationResult:
         """Trace (..., n_t) of a state by name, or of ``Pe``/``Vt``/``Vm``/``u_pss``/``u_tcsc``."""
         if name in self.state_names:
             return self.x[..., self.state_names.index(name)]
-        if name in ("Pe", "Vt", "Vm", "u_pss", "u_tcsc"):
+        if name in ("Pe", "Vt", "Vm", "u_pss", "u_tcsc", "domega_dot"):
             return getattr(self, name)
         raise KeyError(f"unknown trace {name!r}; states are {self.state_names}")
 
@@ -208,7 +211,7 @@ def _signals(disturbances: Sequence[Disturbance], fn, t: Tensor) -> Tensor:
 def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance] | None = None,
              t_end: float = 10.0, dt: float = 0.005, *, x0: Tensor | None = None,
              record_every: int = 1, delta_limit: float = math.pi, omega_limit: float = 0.1,
-             compile: bool = False) -> SimulationResult:
+             compile: bool = False, warn_diverged: bool = True) -> SimulationResult:
     """Integrate the closed loop with classical RK4 from ``x0`` (default: its equilibrium).
 
     Parameters
@@ -230,6 +233,9 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         Divergence when ``|ω - 1|`` exceeds this [pu].
     compile : bool
         ``torch.compile`` the RK4 step (much faster for long runs after a one-off compile).
+    warn_diverged : bool
+        Log a warning when elements diverge (optimisers evaluating random candidates turn it
+        off; the flags in the result are always set).
 
     Returns
     -------
@@ -337,7 +343,7 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         xs.append(x)
         auxs.append(a_end)
     n_div = int(diverged.sum())
-    if n_div:
+    if n_div and warn_diverged:
         logger.warning("simulate: %d of %d batch elements lost synchronism or diverged",
                        n_div, diverged.numel())
     t = torch.arange(0, n_steps + 1, record_every, dtype=dtype, device=device) * dt
@@ -348,5 +354,6 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     return SimulationResult(
         t=t, x=torch.stack(xs, dim=-2), state_names=system.state_names,
         Pe=trace("Pe"), Vt=trace("Vt"), Vm=trace("Vm"), u_pss=trace("u_pss"),
-        u_tcsc=trace("u_tcsc"), diverged=diverged, t_diverged=t_div,
+        u_tcsc=trace("u_tcsc"), domega_dot=trace("domega_dot"), diverged=diverged,
+        t_diverged=t_div,
     )

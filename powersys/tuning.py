@@ -115,6 +115,17 @@ def refine(fun: Callable[[Tensor], Tensor], x0, bounds, *, method: str = "adam",
     best_x, best_f = x0.clone(), f_start
     history: list[float] = []
 
+    bad_gradients = 0
+
+    def backward(value: Tensor) -> None:
+        """Backpropagate; a non-finite gradient (e.g. eigvals at a repeated, defective eigenvalue
+        such as a pole-zero cancellation) is zeroed rather than allowed to poison the iterate."""
+        nonlocal bad_gradients
+        value.backward()
+        if theta.grad is not None and not torch.isfinite(theta.grad).all():
+            bad_gradients += 1
+            theta.grad = torch.nan_to_num(theta.grad, nan=0.0, posinf=0.0, neginf=0.0)
+
     def record(value: Tensor, th: Tensor) -> None:
         nonlocal best_x, best_f
         v = float(value.detach())
@@ -131,7 +142,7 @@ def refine(fun: Callable[[Tensor], Tensor], x0, bounds, *, method: str = "adam",
             if not torch.isfinite(value):
                 logger.warning("refine: non-finite objective at iteration %d; stopping", it)
                 break
-            value.backward()
+            backward(value)
             opt.step()
             if callback is not None:
                 callback(it, float(value))
@@ -144,7 +155,7 @@ def refine(fun: Callable[[Tensor], Tensor], x0, bounds, *, method: str = "adam",
             value = evaluate(theta)
             record(value, theta)
             if torch.isfinite(value):
-                value.backward()
+                backward(value)
             return value
 
         for it in range(steps):
@@ -153,6 +164,8 @@ def refine(fun: Callable[[Tensor], Tensor], x0, bounds, *, method: str = "adam",
                 callback(it, float(loss))
             if len(history) > 2 and abs(history[-1] - history[-2]) < 1e-12:
                 break
+    if bad_gradients:
+        logger.warning("refine: %d non-finite gradients were zeroed", bad_gradients)
     with torch.no_grad():
         final = float(fun(best_x.unsqueeze(0)).reshape(()))
     logger.info("refine (%s): %.6g -> %.6g in %d evaluations", method, f_start, final,
