@@ -1,0 +1,54 @@
+"""Settings of the reproduction study (one place; ``--quick`` shrinks the expensive ones)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+__all__ = ["StudyConfig", "CONTROLLERS"]
+
+#: Controller names in the order of the paper's tables (plus the AVR-only baseline).
+CONTROLLERS = ("none", "CPSS", "ANFIS-PSS", "GA-LL", "ANFIS-GA-LL-TCSC")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything that fixes the numbers in ``results/``.
+
+    The plant is ``powersys.StudyCase()`` (``shared/design/model.md`` section 3); the wind speeds
+    stand for the paper's three regimes (sub-synchronous, synchronous, super-synchronous).
+    """
+
+    P: float = 0.9  #: generator loading [pu]
+    Vt: float = 1.0  #: terminal voltage [pu]
+    wind_speeds: tuple[float, ...] = (8.0, 12.0, 18.0)  #: one per regime [m/s]
+    seed: int = 0
+    # evaluation (Table 4, figures 8-9)
+    t_end: float = 10.0  #: horizon of the evaluation runs [s]
+    dt: float = 0.005  #: RK4 step of the evaluation runs [s]
+    # tuning
+    cpss_zeta: float = 0.2  #: damping target of the phase-compensation CPSS design
+    ga_pop: int = 54  #: paper Table 1
+    ga_generations: int = 50  #: paper Table 1
+    refine_steps: int = 60  #: Adam steps refining the GA-LL on the eigen objective
+    train_t_end: float = 3.0  #: horizon of the time-domain objective [s]
+    train_dt: float = 0.01  #: RK4 step of the time-domain objective [s]
+    parallel_generations: int = 20  #: GA generations of the 9-variable parallel tuning (ITAE)
+    parallel_refine_steps: int = 4  #: Adam steps through the simulator (ITAE)
+    anfis_epochs: int = 150  #: hybrid-learning epochs of both ANFIS controllers
+    tcsc_limits: tuple[float, float] = (-0.15, 0.15)  #: u_tcsc limits (X stays in [0, 0.3])
+    pss_limits: tuple[float, float] = (-0.1, 0.1)  #: u_pss limits [pu]
+    # robustness sweep (beyond the paper)
+    sweep_P: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+    sweep_wind: tuple[float, ...] = (4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0, 24.0)
+    quick: bool = False
+
+    @classmethod
+    def quick_mode(cls) -> StudyConfig:
+        """A smoke run (well under a minute): tiny GA and training budgets, short horizons."""
+        return replace(cls(), t_end=4.0, dt=0.01, ga_pop=16, ga_generations=6, refine_steps=5,
+                       train_t_end=2.0, train_dt=0.02, parallel_generations=2,
+                       parallel_refine_steps=1, anfis_epochs=10, sweep_P=(0.6, 0.9),
+                       sweep_wind=(6.0, 12.0, 18.0), quick=True)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,86 @@
+"""Figures of the study (pure functions returning matplotlib Figures; the caller saves them)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from powersys import plot_s_plane
+
+from .config import CONTROLLERS
+
+__all__ = ["response_figure", "s_plane_figure", "ga_convergence_figure", "robustness_figure"]
+
+_STYLE = {"none": ("0.6", ":"), "CPSS": ("tab:blue", "-"), "ANFIS-PSS": ("tab:orange", "-"),
+          "GA-LL": ("tab:green", "-"), "ANFIS-GA-LL-TCSC": ("tab:red", "-")}
+
+
+def response_figure(traces: dict, regimes: list[str], disturbance: str, signal: str,
+                    ylabel: str, title: str, skip=("none",)) -> Figure:
+    """One panel per regime, one line per controller (the paper's figures 8-9)."""
+    fig = Figure(figsize=(4.2 * len(regimes), 3.4), layout="constrained")
+    axes = fig.subplots(1, len(regimes), sharey=True, squeeze=False)[0]
+    for i, (ax, regime) in enumerate(zip(axes, regimes, strict=True)):
+        for name in CONTROLLERS:
+            if name in skip or name not in traces:
+                continue
+            tr = traces[name]
+            j = tr["disturbances"].index(disturbance)
+            color, ls = _STYLE[name]
+            ax.plot(tr["t"], tr[signal][i, j], color=color, ls=ls, lw=1.3, label=name)
+        ax.set_title(f"{regime}")
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(ylabel)
+    axes[-1].legend(fontsize=8)
+    fig.suptitle(title)
+    return fig
+
+
+def s_plane_figure(eigen: dict, case: str) -> Figure:
+    """Closed-loop eigenvalues of every controller at one case, with ζ = 0.1 / 0.3 rays."""
+    sets = {name: np.array([complex(re, im) for re, im in eigen[name][case]["eigenvalues"]])
+            for name in CONTROLLERS if name in eigen}
+    fig = plot_s_plane(sets, title=f"Closed-loop eigenvalues ({case})")
+    ax = fig.axes[0]
+    ax.set_xlim(-25, 2)
+    ax.set_ylim(-15, 15)
+    return fig
+
+
+def ga_convergence_figure(histories: dict[str, dict]) -> Figure:
+    """Best and mean fitness per generation of each GA run."""
+    fig = Figure(figsize=(4.5 * len(histories), 3.4), layout="constrained")
+    axes = fig.subplots(1, len(histories), squeeze=False)[0]
+    for ax, (label, hist) in zip(axes, histories.items(), strict=True):
+        best = np.asarray(hist["best"], dtype=float)
+        mean = np.asarray([np.nan if m is None else m for m in hist["mean"]], dtype=float)
+        gens = np.arange(len(best))
+        ax.plot(gens, best, label="best", color="tab:red")
+        ax.plot(gens, mean, label="mean", color="tab:blue", alpha=0.7)
+        if np.all(best > 0) and np.all(mean[np.isfinite(mean)] > 0):
+            ax.set_yscale("log")
+        ax.set_xlabel("generation")
+        ax.set_ylabel("objective")
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    return fig
+
+
+def robustness_figure(sweep: dict) -> Figure:
+    """Heat maps of the EM-mode damping ratio over loading x wind speed, per controller."""
+    names = [n for n in CONTROLLERS if n in sweep]
+    fig = Figure(figsize=(3.3 * len(names), 3.2), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    P, v = np.asarray(sweep["P"]), np.asarray(sweep["wind"])
+    im = None
+    for ax, name in zip(axes, names, strict=True):
+        z = np.asarray(sweep[name]["em_zeta"], dtype=float)
+        im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdYlGn", vmin=-0.1, vmax=0.6,
+                       extent=(v[0], v[-1], P[0], P[-1]))
+        ax.set_title(f"{name}\nworst ζ = {np.nanmin(z):.3f}", fontsize=9)
+        ax.set_xlabel("wind speed [m/s]")
+    axes[0].set_ylabel("P [pu]")
+    fig.colorbar(im, ax=list(axes), label="ζ of the EM mode")
+    return fig
