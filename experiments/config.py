@@ -30,10 +30,10 @@ class StudyConfig:
     ga_pop: int = 54  #: paper Table 1
     ga_generations: int = 50  #: paper Table 1
     refine_steps: int = 60  #: Adam steps refining the GA-LL on the eigen objective
-    train_t_end: float = 3.0  #: horizon of the time-domain objective [s]
+    train_t_end: float = 5.0  #: horizon of the time-domain objective [s]
     train_dt: float = 0.01  #: RK4 step of the time-domain objective [s]
-    parallel_generations: int = 20  #: GA generations of the 9-variable parallel tuning (ITAE)
-    parallel_refine_steps: int = 4  #: Adam steps through the simulator (ITAE)
+    parallel_generations: int = 12  #: GA generations of the 9-variable parallel tuning (ITAE)
+    parallel_refine_steps: int = 3  #: Adam steps through the simulator (ITAE)
     anfis_epochs: int = 150  #: hybrid-learning epochs of both ANFIS controllers
     tcsc_limits: tuple[float, float] = (-0.15, 0.15)  #: u_tcsc limits (X stays in [0, 0.3])
     pss_limits: tuple[float, float] = (-0.1, 0.1)  #: u_pss limits [pu]

@@ -122,7 +122,9 @@ def _fit_anfis(features: Tensor, target: Tensor, cfg: StudyConfig) -> tuple[ANFI
     perm = torch.randperm(features.shape[0], generator=gen)
     n_val = max(1, features.shape[0] // 5)
     val, tr = perm[:n_val], perm[n_val:]
-    trainer = HybridTrainer(anfis, lr=0.01, epochs=cfg.anfis_epochs, seed=cfg.seed)
+    # a small ridge keeps the consequents of rules that the data never fire (the corners of the
+    # grid) near zero instead of arbitrary: the controller must behave there too
+    trainer = HybridTrainer(anfis, lr=0.01, epochs=cfg.anfis_epochs, seed=cfg.seed, ridge=1e-3)
     history = trainer.fit(features[tr], target[tr], features[val], target[val])
     return anfis, history
 
@@ -183,7 +185,7 @@ def train_anfis_pss(cfg: StudyConfig, ops: StudyOperatingPoints, cpss: CPSS):
 
     def objective(X: Tensor) -> Tensor:
         ctrl = _anfis_controller(anfis, X[0, 0], X[0, 1], X[0, 2], cfg.pss_limits, False)
-        return _itae_of(ClosedLoop(ops.regimes, pss=ctrl), cfg, pm, 2).reshape(1)
+        return _itae_of(ClosedLoop(ops.regimes, pss=ctrl), cfg, pm, 1).reshape(1)
 
     refined = refine(objective, x0, bounds, steps=max(1, cfg.parallel_refine_steps // 2),
                      lr=0.1)
@@ -270,8 +272,16 @@ def tune_parallel(cfg: StudyConfig, ops: StudyOperatingPoints, plant: LinearMode
         fuzzy = _anfis_controller(anfis, cols[6], cols[7], cols[8], None, False)
         return Parallel(fuzzy, lead, limits=cfg.tcsc_limits)
 
+    def itae_each(X: Tensor) -> Tensor:  # (pop, n_regimes, n_disturbances)
+        return _itae_of(ClosedLoop(op_b, tcsc=build(X)), cfg, disturbances, 0)
+
+    with torch.no_grad():
+        reference = itae_each(x0[:1])[0]  # the GA-LL alone, per regime and disturbance
+
     def objective(X: Tensor) -> Tensor:
-        return _itae_of(ClosedLoop(op_b, tcsc=build(X)), cfg, disturbances, 2)
+        """Mean ITAE relative to the GA-LL's, so every regime and disturbance counts equally
+        (the fault's raw ITAE is ~30x the P_m step's and would otherwise dominate)."""
+        return (itae_each(X) / reference).mean(dim=(-2, -1))
 
     from powersys import ga
 

@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 from powersys import ANFISController, LeadLag, Parallel
+from powersys.controllers import limits_to_json
 
 from .config import CONTROLLERS
 
@@ -42,7 +43,7 @@ def controller_to_dict(ctrl) -> dict | None:
     if isinstance(ctrl, ANFISController):
         return {"type": "ANFISController", **ctrl.to_dict()}
     if isinstance(ctrl, Parallel):
-        return {"type": "Parallel", "limits": list(ctrl.limits),
+        return {"type": "Parallel", "limits": limits_to_json(ctrl.limits),
                 "parts": [controller_to_dict(c) for c in ctrl.parts]}
     raise TypeError(f"cannot serialise {type(ctrl).__name__}")
 
@@ -59,9 +60,8 @@ def controller_from_dict(data: dict | None):
     if kind == "ANFISController":
         return ANFISController.from_dict(data)
     if kind == "Parallel":
-        limits = data["limits"]
-        limits = None if all(math.isinf(v) for v in limits) else limits
-        return Parallel(*(controller_from_dict(p) for p in data["parts"]), limits=limits)
+        return Parallel(*(controller_from_dict(p) for p in data["parts"]),
+                        limits=data.get("limits"))
     raise ValueError(f"unknown controller type {kind!r}")
 
 

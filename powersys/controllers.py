@@ -38,6 +38,11 @@ def _inverse_softplus(y: Tensor) -> Tensor:
     return y + torch.log(-torch.expm1(-y))
 
 
+def limits_to_json(limits: tuple[float, float]) -> list[float] | None:
+    """Output limits for JSON: ``None`` for none (JSON has no infinity)."""
+    return None if all(math.isinf(v) for v in limits) else list(limits)
+
+
 def _check_limits(limits) -> tuple[float, float]:
     if limits is None:
         return (-math.inf, math.inf)
@@ -175,17 +180,16 @@ class LeadLag(nn.Module):
     def parameters_dict(self) -> dict[str, object]:
         """Plain values (lists for batched parameters) for JSON."""
         out = {n: getattr(self, n).detach().tolist() for n in LEADLAG_PARAMETERS}
-        out.update(limits=list(self.limits), trainable=list(self.trainable), signal=self.signal)
+        out.update(limits=limits_to_json(self.limits), trainable=list(self.trainable),
+                   signal=self.signal)
         return out
 
     @classmethod
     def from_dict(cls, data: dict) -> LeadLag:
         """Inverse of :meth:`parameters_dict`."""
         kw = {n: torch.as_tensor(data[n], dtype=torch.float64) for n in LEADLAG_PARAMETERS}
-        limits = data.get("limits")
-        if limits is not None and not all(math.isfinite(v) for v in limits):
-            limits = None if all(math.isinf(v) for v in limits) else limits
-        return cls(**kw, limits=limits, trainable=data.get("trainable", ("K", "T1", "T3")),
+        return cls(**kw, limits=data.get("limits"),
+                   trainable=data.get("trainable", ("K", "T1", "T3")),
                    signal=data.get("signal", "domega"))
 
 
@@ -364,7 +368,7 @@ class ANFISController(nn.Module):
         """Gains, limits and the ANFIS (config + state_dict as lists) for JSON."""
         return {
             "k_e": self.k_e.detach().tolist(), "k_de": self.k_de.detach().tolist(),
-            "k_u": self.k_u.detach().tolist(), "limits": list(self.limits),
+            "k_u": self.k_u.detach().tolist(), "limits": limits_to_json(self.limits),
             "anfis": {"config": self.anfis.config,
                       "state_dict": {k: v.detach().tolist()
                                      for k, v in self.anfis.state_dict().items()}},
@@ -379,10 +383,7 @@ class ANFISController(nn.Module):
         state = {k: torch.as_tensor(v, dtype=reference[k].dtype)
                  for k, v in data["anfis"]["state_dict"].items()}
         anfis.load_state_dict(state)
-        limits = data.get("limits")
-        if limits is not None and all(math.isinf(v) for v in limits):
-            limits = None
-        return cls(k_e=data["k_e"], k_de=data["k_de"], k_u=data["k_u"], limits=limits,
+        return cls(k_e=data["k_e"], k_de=data["k_de"], k_u=data["k_u"], limits=data.get("limits"),
                    anfis=anfis, dtype=anfis.dtype)
 
     def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
