@@ -269,9 +269,11 @@ def operating_point(case: StudyCase | None = None, P=0.9, Vt=1.0, wind_speed=Non
     Id, Iq = _cmul(ir, ii, rot_r, rot_i)
     Eq_p = Vtq + g.Xd_p * Id
     Efd = Eq_p + (g.Xd - g.Xd_p) * Id
-    if bool(((Efd > e.Efd_max) | (Efd < e.Efd_min)).any()):
+    beyond = (Efd > e.Efd_max) | (Efd < e.Efd_min)
+    if bool(beyond.any()):
         raise ValueError(
-            f"infeasible operating point: the field voltage E_fd0 = {Efd.max().item():.4g} pu "
+            f"infeasible operating point: the field voltage E_fd0 = "
+            f"{Efd[beyond].flatten()[:5].tolist()} pu "
             f"lies beyond the exciter ceilings [{e.Efd_min}, {e.Efd_max}]"
         )
     X0 = torch.full(shape, case.tcsc.X0, dtype=torch.float64)

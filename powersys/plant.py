@@ -125,7 +125,8 @@ class ClosedLoop(nn.Module):
 
     def solve_network(self, x: Tensor, fault: Tensor | float = 0.0,
                       dv: Tensor | float = 0.0, Vm_guess=None, iterations: int | None = None,
-                      force_newton: bool = False, farm_power=None) -> network.NetworkSolution:
+                      force_newton: bool | None = None,
+                      farm_power=None) -> network.NetworkSolution:
         """Network solution for the states ``x`` (..., n_states) (see :mod:`powersys.network`).
 
         ``farm_power`` optionally passes the farm's ``(P_out, Q_out)`` already computed by the
@@ -136,6 +137,8 @@ class ClosedLoop(nn.Module):
         delta, Eq_p, X = x[..., 0], x[..., 2], x[..., 4]
         X = X.clamp(case.tcsc.X_min, case.tcsc.X_max)
         geometry = dict(Xq=g.Xq, Xd_p=g.Xd_p, XT=net.XT, XL=net.XL, Vb=self.Vb)
+        if force_newton is None:  # a fault needs the iterative solution even without a farm
+            force_newton = isinstance(fault, Tensor) or fault != 0.0
         if not (self.needs_newton or force_newton):
             return network.closed_form(delta, Eq_p, X, **geometry)
         if self.has_wind:
@@ -154,10 +157,21 @@ class ClosedLoop(nn.Module):
         v = self.wind_speed + dv
         return wind.derivatives(self.case.wind, x[..., 5:9], v)
 
+    def project(self, x: Tensor) -> Tensor:
+        """Clamp E_fd and X_TCSC into their limits, (..., n_states) -> (..., n_states).
+
+        The non-windup rates stop a limited state at its limit in continuous time, but an RK4
+        step can still carry it past (E_fd reached 19 pu against a 6 pu ceiling during a fault);
+        the simulator projects every step back onto the limits.
+        """
+        e, t = self.case.exciter, self.case.tcsc
+        return torch.cat([x[..., :3], x[..., 3:4].clamp(e.Efd_min, e.Efd_max),
+                          x[..., 4:5].clamp(t.X_min, t.X_max), x[..., 5:]], dim=-1)
+
     # ------------------------------------------------------------------ dynamics
     def forward(self, x: Tensor, pm_offset: Tensor | float = 0.0, fault: Tensor | float = 0.0,
                 dv: Tensor | float = 0.0, Vm_guess=None,
-                force_newton: bool = False) -> tuple[Tensor, dict[str, Tensor]]:
+                force_newton: bool | None = None) -> tuple[Tensor, dict[str, Tensor]]:
         """State derivatives of the closed loop.
 
         Parameters
@@ -172,8 +186,9 @@ class ClosedLoop(nn.Module):
             Wind-speed change added to the operating point's wind speed [m/s].
         Vm_guess : (Tensor, Tensor), optional
             Warm start of the bus-m voltage for the Newton iterations.
-        force_newton : bool
-            Use the iterative network solution even where the closed form applies (faults).
+        force_newton : bool, optional
+            Use the iterative network solution even where the closed form applies; by default
+            whenever ``fault`` is a tensor or non-zero.
 
         Returns
         -------

@@ -304,7 +304,7 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         k2, a2 = rhs(x + 0.5 * dt * k1, pm_k, fault_k, dv1, g)
         k3, a3 = rhs(x + 0.5 * dt * k2, pm_k, fault_k, dv1, (a2["Vmd"], a2["Vmq"]))
         k4, a4 = rhs(x + dt * k3, pm_k, fault_k, dv2, (a3["Vmd"], a3["Vmq"]))
-        x_new = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x_new = system.project(x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
         residual = torch.maximum(torch.maximum(a1["residual"], a2["residual"]),
                                  torch.maximum(a3["residual"], a4["residual"]))
         return x_new, a1, (a4["Vmd"], a4["Vmq"]), residual
