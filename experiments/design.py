@@ -238,7 +238,9 @@ def lqr_residual_data(cfg: StudyConfig, ops: StudyOperatingPoints, plant: Linear
     with torch.no_grad():
         res = simulate(ClosedLoop(_broadcast_op(ops.regimes), tcsc=ll),
                        list(standard_disturbances().values()), t_end=cfg.t_end, dt=cfg.dt)
-    dev = res.x[..., :5] - ops.regimes.x0[:, None, None, :5]
+    # deviations from the equilibrium each run settles to (the P_m step moves it; the washout of
+    # the lead-lag and of the ANFIS's inputs cannot hold an offset, so neither should the target)
+    dev = res.x[..., :5] - res.x[..., -1:, :5]
     u_lqr = -(dev * K[:, None, None, :]).sum(-1).clamp(*cfg.tcsc_limits)
     keep = ~res.diverged
     target = (u_lqr - res.u_tcsc)[keep].reshape(-1)
