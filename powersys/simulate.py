@@ -309,7 +309,23 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
                                  torch.maximum(a3["residual"], a4["residual"]))
         return x_new, a1, (a4["Vmd"], a4["Vmq"]), residual
 
-    step = torch.compile(rk4_step, dynamic=False) if compile else rk4_step
+    def advance(x, diverged, t_div, t_next, pm_k, fault_k, dv0, dv1, dv2, guess):
+        """One RK4 step plus the per-element divergence flags and freezing (no host sync, so
+        the whole step compiles into one graph)."""
+        x_new, a1, guess_new, residual = rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess)
+        bad = ~torch.isfinite(x_new).all(-1)
+        bad = bad | ((x_new[..., 0] - delta0).abs() > delta_limit)
+        bad = bad | ((x_new[..., 1] - 1.0).abs() > omega_limit)
+        bad = bad | ~(residual < _NETWORK_TOL)
+        t_div = torch.where(bad & ~diverged, t_next, t_div)
+        diverged = diverged | bad
+        x_next = torch.where(diverged.unsqueeze(-1), x, x_new)
+        if guess is not None:
+            guess_new = tuple(torch.where(diverged, g_old, g_new)
+                              for g_old, g_new in zip(guess, guess_new, strict=True))
+        return x_next, diverged, t_div, a1, guess_new
+
+    step = torch.compile(advance, dynamic=False) if compile else advance
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)
     t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
     guess = (aux["Vmd"].expand(batch), aux["Vmq"].expand(batch)) if system.needs_newton \
@@ -317,26 +333,18 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     # steps at which the network switches get a cold start of the bus-m Newton iteration
     fault_cpu = fault.reshape(-1, n_steps).cpu()
     switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()
+    t_next = (torch.arange(1, n_steps + 1, dtype=dtype, device=device) * dt).unsqueeze(-1)
     xs, auxs = [], []
     for k in range(n_steps):
-        x_new, a1, guess_new, residual = step(
-            x, pm_at(k), fault[..., k], dv[..., 2 * k], dv[..., 2 * k + 1], dv[..., 2 * k + 2],
-            None if switching[k] else guess)
         if k % record_every == 0:
             xs.append(x)
-            auxs.append(a1)
-        bad = ~torch.isfinite(x_new).all(-1)
-        bad |= (x_new[..., 0] - delta0).abs() > delta_limit
-        bad |= (x_new[..., 1] - 1.0).abs() > omega_limit
-        bad |= ~(residual < _NETWORK_TOL)
-        newly = bad & ~diverged
-        if bool(newly.any()):
-            t_div = torch.where(newly, torch.full_like(t_div, (k + 1) * dt), t_div)
-            diverged = diverged | newly
-        x = torch.where(diverged.unsqueeze(-1), x, x_new)
+        x, diverged, t_div, a1, guess_new = step(
+            x, diverged, t_div, t_next[k], pm_at(k), fault[..., k], dv[..., 2 * k],
+            dv[..., 2 * k + 1], dv[..., 2 * k + 2], None if switching[k] else guess)
         if guess is not None:
-            guess = tuple(torch.where(diverged, g_old, g_new)
-                          for g_old, g_new in zip(guess, guess_new, strict=True))
+            guess = guess_new
+        if k % record_every == 0:
+            auxs.append(a1)
     if n_steps % record_every == 0:
         _, a_end = system(x, pm_at(n_steps - 1), fault[..., -1], dv[..., -1], Vm_guess=guess,
                           force_newton=force_newton)
