@@ -188,7 +188,10 @@ def test_batch_equals_elementwise_and_float32(steps):
             one = M.step_metrics(tt, yy[i, j])
             for k, v in batch.items():
                 assert v.shape == (len(GAINS), len(ZETAS))
-                assert torch.equal(v[i, j], one[k]), k
+                # integrals are sums whose order may differ between a batched and a single
+                # reduction with several threads: equal to rounding, not necessarily bitwise
+                torch.testing.assert_close(v[i, j], one[k], rtol=1e-13, atol=0, msg=k,
+                                           equal_nan=True)
     m32 = M.step_metrics(tt.float(), yy.float())
     for k in ("overshoot", "settling_time", "rise_time", "peak_time"):
         assert m32[k].dtype == torch.float32
