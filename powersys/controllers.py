@@ -46,7 +46,10 @@ def limits_to_json(limits: tuple[float, float]) -> list[float] | None:
 def _check_limits(limits) -> tuple[float, float]:
     if limits is None:
         return (-math.inf, math.inf)
-    lo, hi = (float(v) for v in limits)
+    try:
+        lo, hi = (float(v) for v in limits)
+    except (TypeError, ValueError):
+        raise ValueError(f"limits must be a pair (low, high) of numbers, got {limits!r}") from None
     if not lo < hi or math.isnan(lo) or math.isnan(hi):
         raise ValueError(f"limits must be (low, high) with low < high, got {limits!r}")
     return lo, hi
