@@ -129,9 +129,20 @@ def _fit_anfis(features: Tensor, target: Tensor, cfg: StudyConfig) -> tuple[ANFI
     return anfis, history
 
 
-def _subsample(t: Tensor, n: int) -> Tensor:
-    step = max(1, t.shape[0] // n)
-    return t[::step]
+def _imitate(w: Tensor, wd: Tensor, target: Tensor, cfg: StudyConfig):
+    """Scale the teacher data to [-1, 1], hybrid-train an ANFIS on it, and freeze it.
+
+    Returns the ANFIS, its training history and the scalings ``(k_e, k_de, k_u)`` that map
+    ``(Δω, dΔω/dt)`` onto its inputs and its output back onto the teacher's.
+    """
+    k_e, k_de = 1.0 / float(w.abs().max()), 1.0 / float(wd.abs().max())
+    k_u = float(target.abs().max())
+    feats = torch.stack([k_e * w, k_de * wd], dim=-1)
+    idx = torch.arange(feats.shape[0])[::max(1, feats.shape[0] // 4000)]
+    anfis, history = _fit_anfis(feats[idx], (target / k_u)[idx], cfg)
+    for p in anfis.parameters():
+        p.requires_grad_(False)
+    return anfis, history, (k_e, k_de, k_u)
 
 
 # ----------------------------------------------------------------------------- steps
@@ -171,14 +182,7 @@ def teacher_data(loop: ClosedLoop, cfg: StudyConfig, signal: str):
 def train_anfis_pss(cfg: StudyConfig, ops: StudyOperatingPoints, cpss: CPSS):
     """Step 3: imitate the CPSS, then refine the scaling gains on ITAE through the simulator."""
     loop = ClosedLoop(_broadcast_op(ops.regimes), pss=cpss)
-    w, wd, u = teacher_data(loop, cfg, "u_pss")
-    k_e, k_de = 1.0 / float(w.abs().max()), 1.0 / float(wd.abs().max())
-    k_u = float(u.abs().max())
-    feats = torch.stack([k_e * w, k_de * wd], dim=-1)
-    idx = _subsample(torch.arange(feats.shape[0]), 4000)
-    anfis, history = _fit_anfis(feats[idx], (u / k_u)[idx], cfg)
-    for p in anfis.parameters():
-        p.requires_grad_(False)
+    anfis, history, (k_e, k_de, k_u) = _imitate(*teacher_data(loop, cfg, "u_pss"), cfg)
     x0 = torch.tensor([k_e, k_de, k_u], dtype=torch.float64)
     bounds = torch.stack([x0 * 0.25, x0 * 4.0], dim=-1)
     pm = [standard_disturbances()["pm_step"]]
@@ -250,14 +254,7 @@ def lqr_residual_data(cfg: StudyConfig, ops: StudyOperatingPoints, plant: Linear
 def tune_parallel(cfg: StudyConfig, ops: StudyOperatingPoints, plant: LinearModel,
                   ll: LeadLag):
     """Step 4: the parallel ANFIS + lead-lag on u_tcsc."""
-    w, wd, target = lqr_residual_data(cfg, ops, plant, ll)
-    k_e, k_de = 1.0 / float(w.abs().max()), 1.0 / float(wd.abs().max())
-    k_u = float(target.abs().max())
-    feats = torch.stack([k_e * w, k_de * wd], dim=-1)
-    idx = _subsample(torch.arange(feats.shape[0]), 4000)
-    anfis, history = _fit_anfis(feats[idx], (target / k_u)[idx], cfg)
-    for p in anfis.parameters():
-        p.requires_grad_(False)
+    anfis, history, (k_e, k_de, k_u) = _imitate(*lqr_residual_data(cfg, ops, plant, ll), cfg)
     ll_p = {n: float(getattr(ll, n).detach()) for n in ("K", "T1", "T2", "T3", "T4", "Tw")}
     # two seeds: the GA-LL alone (k_u = 0) and the GA-LL plus the trained ANFIS (k_u = k_u0)
     x0 = torch.tensor([[ll_p["K"], ll_p["T1"], ll_p["T2"], ll_p["T3"], ll_p["T4"], ll_p["Tw"],
