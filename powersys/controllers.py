@@ -38,16 +38,21 @@ def _inverse_softplus(y: Tensor) -> Tensor:
     return y + torch.log(-torch.expm1(-y))
 
 
-def limits_to_json(limits: tuple[float, float]) -> list[float] | None:
-    """Output limits for JSON: ``None`` for none (JSON has no infinity)."""
-    return None if all(math.isinf(v) for v in limits) else list(limits)
+def limits_to_json(limits: tuple[float, float]) -> list[float | None] | None:
+    """Output limits for JSON (which has no infinity): ``None`` for no limits, and ``None`` for
+    a missing side of one-sided limits; :func:`_check_limits` reads both back."""
+    if all(math.isinf(v) for v in limits):
+        return None
+    return [None if math.isinf(v) else v for v in limits]
 
 
 def _check_limits(limits) -> tuple[float, float]:
     if limits is None:
         return (-math.inf, math.inf)
     try:
-        lo, hi = (float(v) for v in limits)
+        lo, hi = limits
+        lo = -math.inf if lo is None else float(lo)
+        hi = math.inf if hi is None else float(hi)
     except (TypeError, ValueError):
         raise ValueError(f"limits must be a pair (low, high) of numbers, got {limits!r}") from None
     if not lo < hi or math.isnan(lo) or math.isnan(hi):

@@ -101,11 +101,14 @@ def refine(fun: Callable[[Tensor], Tensor], x0, bounds, *, method: str = "adam",
     if x0.shape[0] != b.shape[0] or not torch.isfinite(x0).all():
         raise ValueError(
             f"x0 must be finite with {b.shape[0]} entries, got shape {tuple(x0.shape)}")
+    if bool(((x0 < b[:, 0]) | (x0 > b[:, 1])).any()):
+        raise ValueError(f"x0 must lie within bounds, got x0 = {x0.tolist()}")
     u0 = ((x0 - lo) / span).clamp(_EDGE, 1 - _EDGE)
     theta = torch.logit(u0).clone().requires_grad_(True)
 
     def to_x(th: Tensor) -> Tensor:
-        return lo + span * torch.sigmoid(th)
+        # the clamp only removes the rounding of lo + span * 1.0 past high
+        return (lo + span * torch.sigmoid(th)).clamp(min=b[:, 0], max=b[:, 1])
 
     def evaluate(th: Tensor) -> Tensor:
         return fun(to_x(th).unsqueeze(0)).reshape(())
