@@ -207,6 +207,25 @@ class _TrainerBase:
     model: ANFIS
     batch_size: int | None
 
+    def _init_common(self, model, optimizer, lr, epochs, batch_size, patience, restore_best,
+                     seed, progress, **checks) -> None:
+        """Validate and store the settings both trainers share (``checks``: trainer-specific
+        arguments validated alongside)."""
+        if not isinstance(model, ANFIS):
+            raise TypeError(f"model must be an ANFIS, got {type(model).__name__}")
+        _checks.check_trainer_args(optimizer=optimizer, lr=lr, epochs=epochs,
+                                   batch_size=batch_size, patience=patience,
+                                   optimizers=OPTIMIZERS, **checks)
+        self.model = model
+        self.optimizer = optimizer
+        self.lr = float(lr)
+        self.epochs = int(epochs)
+        self.batch_size = batch_size
+        self.patience = patience
+        self.restore_best = bool(restore_best)
+        self.seed = seed
+        self.progress = bool(progress)
+
     def _prepare(self, X, y, X_val, y_val):
         """Validate; return batch-last copies ``xt (n_inputs, N)``, ``yt (n_outputs, N)``."""
         m = self.model
@@ -299,30 +318,11 @@ class HybridTrainer(_TrainerBase):
         progress: bool = False,
         rls_forgetting: float = 1.0,
     ) -> None:
-        if not isinstance(model, ANFIS):
-            raise TypeError(f"model must be an ANFIS, got {type(model).__name__}")
-        _checks.check_trainer_args(
-            optimizer=optimizer,
-            lr=lr,
-            epochs=epochs,
-            batch_size=batch_size,
-            patience=patience,
-            optimizers=OPTIMIZERS,
-            ridge=ridge,
-            step_rule=step_rule,
-            rls_forgetting=rls_forgetting,
-        )
-        self.model = model
-        self.optimizer = optimizer
-        self.lr = float(lr)
+        self._init_common(model, optimizer, lr, epochs, batch_size, patience, restore_best,
+                          seed, progress, ridge=ridge, step_rule=step_rule,
+                          rls_forgetting=rls_forgetting)
         self.step_rule = step_rule
         self.ridge = float(ridge)
-        self.batch_size = batch_size
-        self.epochs = int(epochs)
-        self.patience = patience
-        self.restore_best = bool(restore_best)
-        self.seed = seed
-        self.progress = bool(progress)
         self.rls_forgetting = float(rls_forgetting)
 
     # -- consequents ------------------------------------------------------------------------
@@ -497,25 +497,8 @@ class BackpropTrainer(_TrainerBase):
         seed: int | None = None,
         progress: bool = False,
     ) -> None:
-        if not isinstance(model, ANFIS):
-            raise TypeError(f"model must be an ANFIS, got {type(model).__name__}")
-        _checks.check_trainer_args(
-            optimizer=optimizer,
-            lr=lr,
-            epochs=epochs,
-            batch_size=batch_size,
-            patience=patience,
-            optimizers=OPTIMIZERS,
-        )
-        self.model = model
-        self.optimizer = optimizer
-        self.lr = float(lr)
-        self.epochs = int(epochs)
-        self.batch_size = batch_size
-        self.patience = patience
-        self.restore_best = bool(restore_best)
-        self.seed = seed
-        self.progress = bool(progress)
+        self._init_common(model, optimizer, lr, epochs, batch_size, patience, restore_best,
+                          seed, progress)
 
     def fit(self, X: Any, y: Any, X_val: Any = None, y_val: Any = None) -> History:
         """Train the model in place; same signature and :class:`History` as hybrid."""
