@@ -249,6 +249,27 @@ class _TrainerBase:
             val = (X_val.T.contiguous(), Y_val.T.contiguous())
         return X.T.contiguous(), Y.T.contiguous(), val
 
+    def _record_epoch(self, hist: History, best: _Best, bar: _Progress, epoch: int,
+                      train: float, val_err: float | None, step: float,
+                      since_best: int) -> tuple[int, bool]:
+        """Book-keeping after an epoch: history, best-epoch tracking, progress; returns the
+        epochs since the best one and whether to stop (non-finite error or patience)."""
+        hist.train_rmse.append(train)
+        if val_err is not None:
+            hist.val_rmse.append(val_err)
+        hist.step_size.append(step)
+        hist.epochs_run = epoch + 1
+        since_best = 0 if best.offer(train if val_err is None else val_err, epoch) \
+            else since_best + 1
+        bar.step(epoch, train, val_err)
+        if not math.isfinite(train):
+            logger.warning("training error became non-finite at epoch %d; stopping", epoch)
+            return since_best, True
+        if self.patience is not None and since_best >= self.patience:
+            hist.stopped_early = True
+            return since_best, True
+        return since_best, False
+
     def _chunk(self, n: int) -> int:
         """Rows per evaluation chunk: the batch size, or what fits the memory budget."""
         m = self.model
@@ -421,21 +442,9 @@ class HybridTrainer(_TrainerBase):
                     step = jang.step
                 else:
                     step = opt.param_groups[0]["lr"] if opt is not None else 0.0
-                hist.train_rmse.append(train)
-                if val_err is not None:
-                    hist.val_rmse.append(val_err)
-                hist.step_size.append(step)
-                hist.epochs_run = epoch + 1
-                if best.offer(train if val_err is None else val_err, epoch):
-                    since_best = 0
-                else:
-                    since_best += 1
-                bar.step(epoch, train, val_err)
-                if not math.isfinite(train):
-                    logger.warning("training error became non-finite at epoch %d; stopping", epoch)
-                    break
-                if self.patience is not None and since_best >= self.patience:
-                    hist.stopped_early = True
+                since_best, stop = self._record_epoch(hist, best, bar, epoch, train, val_err,
+                                                      step, since_best)
+                if stop:
                     break
                 if epoch == self.epochs - 1 and self.restore_best:
                     break  # the last premise step would be discarded anyway
@@ -532,21 +541,9 @@ class BackpropTrainer(_TrainerBase):
                         opt.step()
                     train = self._rmse_t(xt, yt)
                 val_err = self._val_rmse(val)
-                hist.train_rmse.append(train)
-                if val_err is not None:
-                    hist.val_rmse.append(val_err)
-                hist.step_size.append(step)
-                hist.epochs_run = epoch + 1
-                if best.offer(train if val_err is None else val_err, epoch):
-                    since_best = 0
-                else:
-                    since_best += 1
-                bar.step(epoch, train, val_err)
-                if not math.isfinite(train):
-                    logger.warning("training error became non-finite at epoch %d; stopping", epoch)
-                    break
-                if self.patience is not None and since_best >= self.patience:
-                    hist.stopped_early = True
+                since_best, stop = self._record_epoch(hist, best, bar, epoch, train, val_err,
+                                                      step, since_best)
+                if stop:
                     break
                 if self.batch_size is None:
                     if epoch == self.epochs - 1 and self.restore_best:
