@@ -26,9 +26,10 @@ def rosenbrock(x: torch.Tensor) -> torch.Tensor:
     return (100 * (x[..., 1:] - x[..., :-1] ** 2) ** 2 + (1 - x[..., :-1]) ** 2).sum(-1)
 
 
-# bounds whose ``low + (high - low)`` is exactly ``high`` in floating point
+# BOX, TIGHT: ``low + (high - low)`` is exactly ``high`` in floating point; INEXACT: it is not
 BOX = [(-2.0, 2.0), (-1.0, 3.0), (-1.5, 2.5)]
 TIGHT = [(-2.0, 0.5), (-1.0, 0.25), (-1.5, 0.125)]  # the unconstrained minimum lies outside
+INEXACT = [(-2.0, 0.5), (-1.0, 0.2), (-1.5, 0.1)]  # -1.5 + 1.6 rounds past 0.1
 
 coordinate = st.floats(0.0, 1.0, allow_nan=False)
 
@@ -36,7 +37,7 @@ coordinate = st.floats(0.0, 1.0, allow_nan=False)
 @settings(max_examples=30, deadline=None, database=None)
 @given(u=st.tuples(coordinate, coordinate, coordinate),
        method=st.sampled_from(["adam", "lbfgs"]),
-       box=st.sampled_from([BOX, TIGHT]))
+       box=st.sampled_from([BOX, TIGHT, INEXACT]))
 def test_refine_never_worse_than_start_and_stays_in_bounds(u, method, box):
     x0 = [lo + (hi - lo) * ui for ui, (lo, hi) in zip(u, box, strict=True)]
     res = refine(rosenbrock, x0, box, method=method, steps=25 if method == "adam" else 4)
@@ -52,18 +53,18 @@ def test_refine_never_worse_than_start_and_stays_in_bounds(u, method, box):
 
 
 def test_refine_result_within_bounds_that_do_not_round_exactly():
-    box = [(-2.0, 0.5), (-1.0, 0.2), (-1.5, 0.1)]
-    res = refine(rosenbrock, [-2.0, -1.0, -0.7], box, method="lbfgs", steps=4)
-    assert all(lo <= v <= hi for (lo, hi), v in zip(box, res.x.tolist(), strict=True))
+    # -1.5 + 1.6 * 1.0 rounds to 0.10000000000000009 > 0.1: the saturated sigmoid must not leave
+    # the box (the result is fed back to ga.minimize(x0=...), which checks the bounds)
+    res = refine(rosenbrock, [-2.0, -1.0, -0.7], INEXACT, method="lbfgs", steps=4)
+    assert all(lo <= v <= hi for (lo, hi), v in zip(INEXACT, res.x.tolist(), strict=True))
+    assert float(res.x[2]) == 0.1  # the bound is active
+    ga.minimize(rosenbrock, INEXACT, pop_size=4, generations=1, x0=res.x)
 
 
-def test_refine_start_outside_bounds_is_rejected_or_never_returned():
-    try:
-        res = refine(lambda x: -x.sum(-1), [5.0], [(0.0, 1.0)], steps=20)
-    except ValueError as exc:
-        assert "x0" in str(exc)
-        return
-    assert 0.0 <= float(res.x[0]) <= 1.0
+def test_refine_rejects_a_start_outside_the_bounds():
+    # -x is best at x = 5, outside the box: it must never come back as the result
+    with pytest.raises(ValueError, match="x0"):
+        refine(lambda x: -x.sum(-1), [5.0], [(0.0, 1.0)], steps=20)
 
 
 @pytest.mark.parametrize("method, steps", [("adam", 3000), ("lbfgs", 50)])
