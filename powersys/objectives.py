@@ -166,7 +166,7 @@ def eigen_objective(eigenvalues: Tensor, *, sigma0: float = -2.0, zeta0: float =
     zero = torch.zeros_like(sigma)
     term_sigma = torch.where(osc & (sigma >= sigma0), (sigma0 - sigma) ** 2, zero).sum(-1)
     term_zeta = torch.where(osc & (zeta <= zeta0), (zeta0 - zeta) ** 2, zero).sum(-1)
-    # least damping over oscillatory modes; unstable real modes are penalised like ζ = -1
+    # least damping over oscillatory modes; unstable real modes cost 10 (σ² + 1) each
     zeta_osc = torch.where(osc, zeta, torch.ones_like(zeta))
     zeta_min = zeta_osc.min(-1).values
     unstable_real = torch.where(~osc & (sigma > 0), sigma**2 + 1.0, zero).sum(-1)
@@ -204,6 +204,9 @@ def itae_objective(make_loop: Callable[[], ClosedLoop], disturbances: Sequence[D
                    t_end: float = 5.0, dt: float = 0.005, reduce_dims: int = 1,
                    diverged_penalty: float = 1.0, compile: bool = False) -> Tensor:
     """ITAE of the speed deviation, ``∫ t |Δω| dt``, summed over scenarios.
+
+    ``t`` is the simulation time, not the time since the disturbance: a disturbance at
+    ``t0 > 0`` also weighs ``t0 ∫ |Δω| dt`` (schedule it at ``t = 0`` for the textbook ITAE).
 
     Parameters
     ----------

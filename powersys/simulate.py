@@ -328,8 +328,10 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     step = torch.compile(advance, dynamic=False) if compile else advance
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)
     t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
-    guess = (aux["Vmd"].expand(batch), aux["Vmq"].expand(batch)) if system.needs_newton \
-        or force_newton else None
+    # contiguous: a stride-0 warm start would make torch.compile specialise the first step apart
+    guess = None
+    if system.needs_newton or force_newton:
+        guess = (aux["Vmd"].expand(batch).contiguous(), aux["Vmq"].expand(batch).contiguous())
     # steps at which the network switches get a cold start of the bus-m Newton iteration
     fault_cpu = fault.reshape(-1, n_steps).cpu()
     switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()

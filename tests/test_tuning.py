@@ -7,7 +7,7 @@ import math
 
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from powersys import CPSS, StudyCase, ga, linearize, operating_point
@@ -38,8 +38,11 @@ coordinate = st.floats(0.0, 1.0, allow_nan=False)
 @given(u=st.tuples(coordinate, coordinate, coordinate),
        method=st.sampled_from(["adam", "lbfgs"]),
        box=st.sampled_from([BOX, TIGHT, INEXACT]))
+@example(u=(0.0, 0.0, 1.0), method="adam", box=INEXACT)  # a start exactly on the rounded corner
+@example(u=(1.0, 1.0, 1.0), method="lbfgs", box=INEXACT)
 def test_refine_never_worse_than_start_and_stays_in_bounds(u, method, box):
-    x0 = [lo + (hi - lo) * ui for ui, (lo, hi) in zip(u, box, strict=True)]
+    # lo + (hi - lo) * 1.0 may round past hi (INEXACT): keep the start inside the box
+    x0 = [min(max(lo + (hi - lo) * ui, lo), hi) for ui, (lo, hi) in zip(u, box, strict=True)]
     res = refine(rosenbrock, x0, box, method=method, steps=25 if method == "adam" else 4)
     start = float(rosenbrock(torch.tensor([x0], dtype=torch.float64)))
     assert res.fun_start == start
