@@ -123,9 +123,14 @@ def run_ivp(model: NumpyClosedLoop, x0: np.ndarray, delta0: float, t_end: float,
 
 
 # ------------------------------------------------------------------------------------ parts
-def bench_torch(loop, dist, t_end, dt, repeats, compile_=False):
-    return best_of(lambda: ps.simulate(loop, dist, t_end=t_end, dt=dt, compile=compile_,
-                                     warn_diverged=False), repeats)
+def bench_torch(loop, dist, t_end, dt, repeats, compile_=False, grad=False):
+    """Best time of ``simulate``; ``grad=False`` is how a GA evaluates (no autograd graph),
+    ``grad=True`` records the graph through the trainable lead-lag gains (gradient refinement)."""
+    def run():
+        with torch.set_grad_enabled(grad):
+            return ps.simulate(loop, dist, t_end=t_end, dt=dt, compile=compile_,
+                               warn_diverged=False)
+    return best_of(run, repeats)
 
 
 def accuracy_check(case, op, genes, dist, t_end):
@@ -134,9 +139,12 @@ def accuracy_check(case, op, genes, dist, t_end):
     loop1 = ps.ClosedLoop(op, tcsc=ll1)
     r1 = ps.simulate(loop1, dist, t_end=t_end, dt=0.005)
     r2 = ps.simulate(loop1, dist, t_end=t_end, dt=0.0025)
+    r10 = ps.simulate(loop1, dist, t_end=t_end, dt=0.01)
     x1, x2 = r1.x, r2.x[..., ::2, :]
+    x10, x2_10 = r10.x, r2.x[..., ::4, :]
     return {"delta_rad": float((x1[..., 0] - x2[..., 0]).abs().max()),
             "omega_pu": float((x1[..., 1] - x2[..., 1]).abs().max()),
+            "delta_rad_dt10ms": float((x10[..., 0] - x2_10[..., 0]).abs().max()),
             "peak_domega_pu": float(r2.domega.abs().max())}
 
 
@@ -245,16 +253,18 @@ def profile(loop, dist):
     x = loop.initial_state().expand(POP, 3, -1).clone()
     with torch.no_grad():
         _, aux = loop(x)
-        guess = (aux["Vmd"], aux["Vmq"])
+        guess = aux["sigma"]
         sig = ps.Signals(x[..., 1] - 1.0, torch.zeros_like(x[..., 1]))
-        farm = ps.wind.derivatives(loop.case.wind, x[..., 5:9], loop.wind_speed)
+        rhs = loop.right_hand_side(wind_varies=False)
+        s = x.unbind(-1)
+        ll = rhs.tcsc
         parts = {
-            "ClosedLoop.forward (whole rhs)": lambda: loop(x, 0.0, 0.0, 0.0, Vm_guess=guess),
-            "wind.derivatives": lambda: ps.wind.derivatives(loop.case.wind, x[..., 5:9],
-                                                            loop.wind_speed),
-            "ClosedLoop.solve_network (2 Newton its)": lambda: loop.solve_network(
-                x, Vm_guess=guess, farm_power=farm[1:]),
-            "LeadLag.forward": lambda: loop.tcsc(x[..., 9:], sig),
+            "RightHandSide (whole rhs, as simulate calls it)": lambda: rhs(x, loop.Pm,
+                                                                           sigma_guess=guess),
+            "wind.rates (farm)": lambda: ps.wind.rates(loop.case.wind, *s[5:9], rhs.terms),
+            "RightHandSide.solve_network (farm + 2 Newton its)": lambda: rhs.solve_network(
+                s, None, None, guess),
+            "prepared LeadLag": lambda: ll(x[..., 9:], sig),
         }
         cost = {}
         for name, fn in parts.items():
@@ -308,10 +318,17 @@ def main(argv=None) -> dict:
     n_steps = int(round(t_end / 0.005))
     res["torch_eager"] = {"best_s": t_torch, "per_step_ms": t_torch / n_steps * 1e3,
                           "diverged": int(r.diverged.sum())}
+    t_grad, _ = bench_torch(loop, dist, t_end, 0.005, repeats, grad=True)
+    t_10ms, _ = bench_torch(loop, dist, t_end, 0.01, repeats)
+    res["torch_eager_autograd"] = {"best_s": t_grad}
+    res["torch_eager_dt10ms"] = {"best_s": t_10ms}
+    print(f"torch eager with autograd graph: {t_grad:.2f} s; eager at dt 10 ms: {t_10ms:.2f} s",
+          flush=True)
     res["accuracy_dt"] = accuracy_check(case, op, genes, dist, t_end)
     if args.compile:
         t0 = time.perf_counter()
-        ps.simulate(loop, dist, t_end=t_end, dt=0.005, compile=True)
+        with torch.no_grad():
+            ps.simulate(loop, dist, t_end=t_end, dt=0.005, compile=True)
         first = time.perf_counter() - t0
         t_comp, rc = bench_torch(loop, dist, t_end, 0.005, repeats, compile_=True)
         res["torch_compiled"] = {
@@ -343,6 +360,7 @@ def main(argv=None) -> dict:
         "max_delta_diff_vs_torch_rad_stable": diff_stable,
         "max_delta_diff_vs_torch_rad_unstable": diff_unstable}
     res["speedup_eager"] = best_ivp * scale / t_torch
+    res["speedup_eager_dt10ms"] = best_ivp * scale / t_10ms
     if "torch_compiled" in res:
         res["speedup_compiled"] = best_ivp * scale / res["torch_compiled"]["best_s"]
     if not args.quick:
@@ -366,8 +384,14 @@ def print_table(res: dict) -> None:
     te, iv, eg = res["torch_eager"], res["solve_ivp_loop"], res["eigen"]
     est = "" if iv["systems_timed"] == 162 else f" (timed {iv['systems_timed']}, scaled)"
     rows = [
-        ("torch RK4 eager, 162 systems, dt 5 ms", f"{te['best_s']:.2f} s",
-         f"{te['per_step_ms']:.2f} ms/step; {te['diverged']} lost sync"),
+        ("torch RK4 eager, 162 systems, dt 5 ms (no autograd, as a GA runs it)",
+         f"{te['best_s']:.2f} s",
+         f"{te['per_step_ms']:.2f} ms/step; {te['diverged']} lost sync; target < 1.5 s"),
+        ("same, recording the autograd graph (gradient refinement)",
+         f"{res['torch_eager_autograd']['best_s']:.2f} s", ""),
+        ("same at dt 10 ms (still more accurate than the RK45 loop)",
+         f"{res['torch_eager_dt10ms']['best_s']:.2f} s",
+         f"{res['speedup_eager_dt10ms']:.1f}x the solve_ivp loop"),
     ]
     if "torch_compiled" in res:
         tc = res["torch_compiled"]
@@ -386,6 +410,7 @@ def print_table(res: dict) -> None:
     rows += [
         ("dt 5 ms vs 2.5 ms (one system, 3 winds)", f"{a['delta_rad']:.1e} rad",
          f"|Δω| {a['omega_pu']:.1e} pu (peak Δω {a['peak_domega_pu']:.1e})"),
+        ("dt 10 ms vs 2.5 ms (same)", f"{a['delta_rad_dt10ms']:.1e} rad", ""),
         ("NumPy rhs vs torch rhs", f"{x['rhs_max_abs_diff']:.1e}",
          f"max |dx/dt| {x['rhs_scale']:.1e}"),
         ("NumPy+DOP853 vs torch RK4 trajectory", f"{x['traj_delta_rad']:.1e} rad",

@@ -26,7 +26,7 @@ from torch import Tensor, nn
 
 from torchanfis import ANFIS
 
-from .plant import Signals
+from .plant import ControllerFunction, Signals, _stack_broadcast, prepare_controller
 
 __all__ = ["LeadLag", "CPSS", "ANFISController", "Parallel", "LEADLAG_PARAMETERS"]
 
@@ -44,6 +44,11 @@ def limits_to_json(limits: tuple[float, float]) -> list[float | None] | None:
     if all(math.isinf(v) for v in limits):
         return None
     return [None if math.isinf(v) else v for v in limits]
+
+
+def _active_limits(limits: tuple[float, float]) -> tuple[float, float] | None:
+    """``limits``, or None where both sides are infinite (the clamp would be a no-op)."""
+    return None if all(math.isinf(v) for v in limits) else limits
 
 
 def _check_limits(limits) -> tuple[float, float]:
@@ -141,16 +146,30 @@ class LeadLag(nn.Module):
     # -------------------------------------------------------------- realisations
     def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
         """States ``z`` (..., 3) and signals -> ``(dz/dt (..., 3), output (...))``."""
-        u = getattr(signals, self.signal)
-        z1, z2, z3 = z[..., 0], z[..., 1], z[..., 2]
-        T2, T4 = self.T2, self.T4
-        w = u - z1
-        l1 = z2 + (self.T1 / T2) * (w - z2)
-        l2 = z3 + (self.T3 / T4) * (l1 - z3)
-        dz = torch.stack(torch.broadcast_tensors((u - z1) / self.Tw, (w - z2) / T2,
-                                                 (l1 - z3) / T4), dim=-1)
-        y = (self.K * l2).clamp(*self.limits)
-        return dz, y
+        return self.prepare()(z, signals)
+
+    def prepare(self) -> ControllerFunction:
+        """:meth:`forward` with the coefficients (softplus of the raw time constants, ratios)
+        computed once, for many evaluations at fixed parameters (the simulator's inner loop).
+
+        The coefficients stay in the autograd graph, so gradients reach the parameters.
+        """
+        inv_Tw, inv_T2, inv_T4 = self.Tw.reciprocal(), self.T2.reciprocal(), self.T4.reciprocal()
+        r1, r3, K = self.T1 * inv_T2, self.T3 * inv_T4, self.K
+        signal, limits = self.signal, _active_limits(self.limits)
+
+        def evaluate(z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+            u = getattr(signals, signal)
+            z1, z2, z3 = z.unbind(-1)
+            w = u - z1
+            e2 = w - z2
+            l1 = torch.addcmul(z2, r1, e2)
+            e3 = l1 - z3
+            y = K * torch.addcmul(z3, r3, e3)
+            dz = _stack_broadcast((w * inv_Tw, e2 * inv_T2, e3 * inv_T4))
+            return dz, y if limits is None else y.clamp(*limits)
+
+        return evaluate
 
     def state_space(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Unlimited linear block ``(A, B, C, D)``.
@@ -365,13 +384,6 @@ class ANFISController(nn.Module):
         a, b = torch.broadcast_tensors(self.k_e * signals.domega, self.k_de * signals.domega_dot)
         return torch.stack([a, b], dim=-1)
 
-    def raw_output(self, features: Tensor) -> Tensor:
-        """ANFIS output minus its value at rest, for features (..., 2) -> (...)."""
-        shape = features.shape[:-1]
-        flat = features.reshape(-1, 2)
-        rest = self.anfis(torch.zeros_like(flat[:1]))
-        return (self.anfis(flat) - rest)[:, 0].reshape(shape)
-
     def to_dict(self) -> dict:
         """Gains, limits and the ANFIS (config + state_dict as lists) for JSON."""
         return {
@@ -396,8 +408,23 @@ class ANFISController(nn.Module):
 
     def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
         """No states: returns an empty ``dz`` (..., 0) and the output (...)."""
-        y = (self.k_u * self.raw_output(self.features(signals))).clamp(*self.limits)
-        return z[..., :0].expand(*y.shape, 0), y
+        return self.prepare()(z, signals)
+
+    def prepare(self) -> ControllerFunction:
+        """:meth:`forward` with the ANFIS output at rest computed once (see
+        :meth:`LeadLag.prepare`)."""
+        anfis, k_u = self.anfis, self.k_u
+        rest = anfis(torch.zeros(1, 2, dtype=anfis.dtype, device=k_u.device))
+        limits = _active_limits(self.limits)
+
+        def evaluate(z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+            features = self.features(signals)
+            out = anfis(features.reshape(-1, 2)) - rest
+            y = k_u * out[:, 0].reshape(features.shape[:-1])
+            y = y if limits is None else y.clamp(*limits)
+            return z[..., :0].expand(*y.shape, 0), y
+
+        return evaluate
 
 
 class Parallel(nn.Module):
@@ -422,12 +449,24 @@ class Parallel(nn.Module):
         self.n_states = sum(c.n_states for c in controllers)
 
     def forward(self, z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
-        dzs, total, start = [], None, 0
-        for c in self.parts:
-            dz, y = c(z[..., start:start + c.n_states], signals)
-            start += c.n_states
-            dzs.append(dz)
-            total = y if total is None else total + y
-        batch = torch.broadcast_shapes(total.shape, *(d.shape[:-1] for d in dzs))
-        dz = torch.cat([d.expand(*batch, d.shape[-1]) for d in dzs], dim=-1)
-        return dz, total.clamp(*self.limits)
+        return self.prepare()(z, signals)
+
+    def prepare(self) -> ControllerFunction:
+        """:meth:`forward` with every part prepared (see :meth:`LeadLag.prepare`)."""
+        parts = [(prepare_controller(c), c.n_states) for c in self.parts]
+        limits = _active_limits(self.limits)
+
+        def evaluate(z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+            dzs, total, start = [], None, 0
+            for fn, n in parts:
+                dz, y = fn(z[..., start:start + n], signals)
+                start += n
+                if n:
+                    dzs.append(dz)
+                total = y if total is None else total + y
+            batch = torch.broadcast_shapes(total.shape, *(d.shape[:-1] for d in dzs))
+            dz = (torch.cat([d.expand(*batch, d.shape[-1]) for d in dzs], dim=-1) if dzs
+                  else z[..., :0].expand(*batch, 0))
+            return dz, total if limits is None else total.clamp(*limits)
+
+        return evaluate

@@ -142,7 +142,7 @@ def _solve_pv(case: StudyCase, P: Tensor, Vt: Tensor, Vb: Tensor, P_w: Tensor, Q
         th, vmr, vmi = z[0], z[1], z[2]
         vtr, vti = d[1] * torch.cos(th), d[1] * torch.sin(th)
         ir, ii = (vti - vmi) / net.XT, -(vtr - vmr) / net.XT  # I = (V_t - V_m) / (j XT)
-        inj_r, inj_i, *_ = network._injection(vmr, vmi, d[3], d[4], b_shunt)
+        inj_r, inj_i = network.injection_current(vmr, vmi, d[3], d[4], b_shunt)
         lr, li = ir + inj_r, ii + inj_i
         # V_m - V_b - j X_line I_line = 0 and Re(V_t conj I) = P
         return torch.stack([vmr - d[2] + X_line * li, vmi - X_line * lr,
@@ -184,7 +184,7 @@ def _solve_pq(case: StudyCase, P: Tensor, Q: Tensor, Vt: Tensor, P_w: Tensor, Q_
     ir, ii = P / Vt, -Q / Vt
     vmr, vmi = vtr + net.XT * ii, vti - net.XT * ir
     b = torch.full_like(P, -net.B_shunt)
-    inj_r, inj_i, *_ = network._injection(vmr, vmi, P_w, Q_w, b)
+    inj_r, inj_i = network.injection_current(vmr, vmi, P_w, Q_w, b)
     lr, li = ir + inj_r, ii + inj_i
     vbr, vbi = vmr + X_line * li, vmi - X_line * lr
     Vb = torch.sqrt(vbr**2 + vbi**2)

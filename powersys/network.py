@@ -13,10 +13,12 @@ stator equations of the one-axis model with ``Ra = 0`` are ``V_td = X_q I_q``,
 
 Without injections at bus m the solution is closed form. With the farm (a constant-power source
 that becomes a constant admittance below ``V_LOW``, bounding its current during faults),
-a fault shunt or a shunt capacitor, the network beyond the terminal is a Thevenin source
-``v_th = Vb + j X_line I_inj(V_m)`` behind ``j (XT + X_line)`` and ``V_m`` is found by Newton
-iterations on the 2x2 residual ``V_m - T(V_m) = 0`` (hand-written Jacobian, batched,
-differentiable and free of data-dependent Python branches, so ``torch.compile`` can fuse it).
+a fault shunt or a shunt capacitor, the injected current is ``y V_m`` with a complex admittance
+``y = σ (P - jQ) + j b`` and ``σ = 1/max(|V_m|, V_LOW)²``. For a given ``σ`` the bus equation is
+linear and solved in closed form; :func:`solve` finds ``σ`` by a scalar Newton iteration
+(batched, differentiable and free of data-dependent Python branches, so ``torch.compile`` can
+fuse it, and about 50 tensor operations per evaluation from a warm start, which is what the
+eager simulator's speed rests on).
 """
 
 from __future__ import annotations
@@ -26,13 +28,13 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-__all__ = ["V_LOW", "NetworkSolution", "closed_form", "solve"]
+__all__ = ["V_LOW", "NetworkSolution", "closed_form", "injection_current", "solve"]
 
 #: Below this bus-m voltage [pu] the farm's injection turns from constant power into a constant
 #: admittance (its power falls with V^2), as load-flow programs convert loads at low voltage
 #: (PSS/E's PQBRAK); it keeps the fault solution smooth and bounds the current during a fault.
 V_LOW = 0.7
-_EPS = 1e-12
+_SIGMA_MAX = 1.0 / (V_LOW * V_LOW)  # σ of the constant-admittance branch
 
 
 class NetworkSolution(NamedTuple):
@@ -44,7 +46,8 @@ class NetworkSolution(NamedTuple):
     Vtq: Tensor  #: q-axis terminal voltage [pu]
     Vmd: Tensor  #: d-axis voltage of bus m [pu]
     Vmq: Tensor  #: q-axis voltage of bus m [pu]
-    residual: Tensor  #: |V_m - T(V_m)| after the last iteration (0 for the closed form) [pu]
+    residual: Tensor  #: last Newton step of σ (0 for the closed form); the error is its square
+    sigma: Tensor | None = None  #: admittance factor 1 / max(|V_m|, V_LOW)^2 of the farm [1/pu^2]
 
     @property
     def Vt(self) -> Tensor:
@@ -90,98 +93,136 @@ def closed_form(
     return NetworkSolution(Id, Iq, Vtd, Vtq, Vmd, Vmq, torch.zeros_like(Id))
 
 
-def _injection(vd: Tensor, vq: Tensor, P: Tensor, Q: Tensor, b: Tensor):
-    """Current injected into bus m and its 2x2 Jacobian w.r.t. (V_md, V_mq).
+def injection_current(Vmd: Tensor, Vmq: Tensor, P: Tensor | float, Q: Tensor | float,
+                      b: Tensor | float) -> tuple[Tensor, Tensor]:
+    """Current ``(I_d, I_q)`` injected into bus m at the bus voltage ``(V_md, V_mq)``.
 
-    ``I = (P - jQ) V / max(|V|, V_LOW)^2 + j b V``: constant power above ``V_LOW``, constant
+    ``I = (P - jQ) V / max(|V|, V_LOW)² + j b V``: constant power above ``V_LOW``, constant
     admittance below it (continuous at ``V_LOW``), plus a shunt of susceptance ``-b`` (``b > 0``
-    injects, i.e. a fault reactance gives ``b = 1/X_f`` and a capacitor ``b = -B``).
+    injects, i.e. a fault reactance gives ``b = 1/X_f`` and a capacitor ``b = -B``). All
+    arguments broadcast together.
     """
-    mag2 = vd * vd + vq * vq + _EPS
-    low = mag2 < V_LOW * V_LOW
-    denom = torch.where(low, torch.full_like(mag2, V_LOW * V_LOW), mag2)
-    ud, uq = vd / denom, vq / denom
-    # d(u)/d(V): constant power (I - 2 V V^T / |V|^2) / |V|^2 ; constant admittance I / V_LOW^2
-    s = torch.where(low, torch.zeros_like(mag2), 2.0 / mag2)
-    j_dd = (1.0 - s * vd * vd) / denom
-    j_dq = -s * vd * vq / denom
-    j_qq = (1.0 - s * vq * vq) / denom
-    # (P - jQ)(ud + j uq) = (P ud + Q uq) + j (P uq - Q ud);  j b (vd + j vq) = -b vq + j b vd
-    Id = P * ud + Q * uq - b * vq
-    Iq = P * uq - Q * ud + b * vd
-    g_dd = P * j_dd + Q * j_dq
-    g_dq = P * j_dq + Q * j_qq - b
-    g_qd = P * j_dq - Q * j_dd + b
-    g_qq = P * j_qq - Q * j_dq
-    return Id, Iq, g_dd, g_dq, g_qd, g_qq
+    sigma = (Vmd * Vmd + Vmq * Vmq).clamp_min(V_LOW * V_LOW).reciprocal()
+    yr, yi = sigma * P, b - sigma * Q
+    return yr * Vmd - yi * Vmq, yi * Vmd + yr * Vmq
+
+
+def _admittance(P: Tensor, Q: Tensor | None, b: Tensor | None, A: Tensor, B: Tensor,
+                c_d: Tensor, c_q: Tensor):
+    """Coefficients of ``V_m(σ) = (n0 + σ n1) / (d0 + d1 σ + d2 σ²)`` (see :func:`solve`)."""
+    # with y = σ (P - jQ) + j b the bus equation (1 + L Y) V = c has the adjugate solution
+    #   num_d = (1 + B y_i) c_d - A y_r c_q,   num_q = (1 + A y_i) c_q + B y_r c_d,
+    #   det   = (1 + A y_i)(1 + B y_i) + A B y_r²,   y_r = σ P,  y_i = b - σ Q
+    AP, BP = A * P, B * P
+    nd1 = -(AP * c_q)
+    nq1 = BP * c_d
+    d2 = AP * BP
+    if Q is None and b is None:
+        return c_d, nd1, c_q, nq1, None, None, d2
+    AQ = None if Q is None else A * Q
+    BQ = None if Q is None else B * Q
+    if Q is not None:
+        nd1 = torch.addcmul(nd1, BQ, c_d, value=-1.0)
+        nq1 = torch.addcmul(nq1, AQ, c_q, value=-1.0)
+        d2 = torch.addcmul(d2, AQ, BQ)
+    if b is None:
+        return c_d, nd1, c_q, nq1, None, -(AQ + BQ), d2
+    ad0, aq0 = 1.0 + A * b, 1.0 + B * b
+    d0 = ad0 * aq0
+    d1 = None if Q is None else -(AQ * aq0 + BQ * ad0)
+    return aq0 * c_d, nd1, ad0 * c_q, nq1, d0, d1, d2
+
+
+def _is_zero(value) -> bool:
+    """Whether an injection term is absent: ``None`` or the Python number 0 (never a tensor)."""
+    return value is None or (not isinstance(value, Tensor) and value == 0)
 
 
 def solve(
-    delta: Tensor, Eq_p: Tensor, X_tcsc: Tensor, P_inj: Tensor, Q_inj: Tensor, b_inj: Tensor, *,
+    delta: Tensor, Eq_p: Tensor, X_tcsc: Tensor, P_inj: Tensor | float,
+    Q_inj: Tensor | float | None = None, b_inj: Tensor | float | None = None, *,
     Xq: float, Xd_p: float, XT: float, XL: float, Vb: Tensor | float,
-    Vm_guess: tuple[Tensor, Tensor] | None = None, iterations: int = 4,
+    sigma_guess: Tensor | None = None, iterations: int = 4,
 ) -> NetworkSolution:
-    """Network solution with injections at bus m, by batched Newton iterations on ``V_m``.
+    """Network solution with injections at bus m, by batched Newton iterations on one scalar.
+
+    The injection law ``I_inj = (P - jQ) σ V_m + j b V_m`` with ``σ = 1 / max(|V_m|, V_LOW)²``
+    is linear in ``V_m`` for a given ``σ``, so the bus equation ``V_m = c + L I_inj`` (``c`` the
+    bus voltage without injection, ``L`` the real 2x2 map of the salient machine and the line)
+    has the closed-form solution ``V_m(σ) = (n0 + σ n1) / (d0 + d1 σ + d2 σ²)``. What remains is
+    the scalar fixed point ``σ |V_m(σ)|² = 1`` (constant power), solved by Newton's method on
+    ``f(σ) = σ |n0 + σ n1|² - (d0 + d1 σ + d2 σ²)²``, clipped to ``σ <= 1/V_LOW²``: where the
+    bound is reached the farm is a constant admittance and the solution is exact in one step.
+    The network equations hold exactly for the final ``σ``; only the farm's power carries the
+    remaining error, which falls quadratically (one iteration from a warm start leaves about
+    1e-10 of the injected power).
 
     Parameters
     ----------
     delta, Eq_p, X_tcsc : Tensor, shape (...)
         Rotor angle [rad], q-axis transient EMF [pu], TCSC reactance [pu].
-    P_inj, Q_inj : Tensor, broadcastable to (...)
-        Active / reactive power injected at bus m by the farm [pu on the system base].
-    b_inj : Tensor, broadcastable to (...)
+    P_inj : Tensor or float, broadcastable to (...)
+        Active power injected at bus m by the farm [pu on the system base].
+    Q_inj : Tensor or float, optional
+        Reactive power injected at bus m [pu]; ``None`` or ``0`` skips its terms.
+    b_inj : Tensor or float, optional
         Net injecting susceptance at bus m [pu]: ``1/X_fault`` while a fault is on, minus the shunt
-        capacitor's ``B``.
+        capacitor's ``B``; ``None`` or ``0`` skips its terms.
     Xq, Xd_p, XT, XL, Vb
         As in :func:`closed_form`.
-    Vm_guess : (Tensor, Tensor), optional
-        Warm start ``(V_md, V_mq)`` (e.g. the last time step's solution); by default the
-        closed-form solution without injection.
+    sigma_guess : Tensor, broadcastable to (...), optional
+        Warm start of ``σ`` (e.g. :attr:`NetworkSolution.sigma` of the last evaluation); by
+        default ``1 / max(|c|, V_LOW)²`` from the bus voltage without injection.
     iterations : int
-        Newton iterations (quadratic convergence: 1-2 suffice from a warm start, 4 from cold).
+        Newton iterations (quadratic convergence: 1 suffices from a warm start, 3-4 from cold).
 
     Returns
     -------
     NetworkSolution
-        With ``residual`` the norm of the fixed-point residual at the start of the last Newton
-        step (a conservative convergence measure: the error after that step is of its square).
-        Without injections it equals :func:`closed_form` exactly.
+        With ``residual`` the size of the last Newton step of ``σ`` (relative, since ``σ`` is of
+        order 1; the error after it is of the order of its square) and ``sigma`` the final ``σ``.
+        Without injections it equals :func:`closed_form` to rounding.
     """
-    X_line = XL - X_tcsc
-    X_th = XT + X_line
-    vbd, vbq = Vb * torch.sin(delta), Vb * torch.cos(delta)
-    XdS, XqS = Xd_p + X_th, Xq + X_th
-    a_d, a_q = (Xq + XT) / XqS, (Xd_p + XT) / XdS
-    # V_m = c + diag(a_d, a_q) * X_line * j * I_inj(V_m)
-    c_d = (Xq + XT) * vbd / XqS
-    c_q = Eq_p - (Xd_p + XT) * (Eq_p - vbq) / XdS
-    vd, vq = (c_d, c_q) if Vm_guess is None else Vm_guess
-    for _ in range(iterations):
-        Id_i, Iq_i, g_dd, g_dq, g_qd, g_qq = _injection(vd, vq, P_inj, Q_inj, b_inj)
-        # residual r = V - T(V); j*I = (-Iq, Id)
-        r_d = vd - c_d + a_d * X_line * Iq_i
-        r_q = vq - c_q - a_q * X_line * Id_i
-        # Jacobian of r: I - L G with L = [[0, -a_d X], [a_q X, 0]]
-        J_dd = 1.0 + a_d * X_line * g_qd
-        J_dq = a_d * X_line * g_qq
-        J_qd = -a_q * X_line * g_dd
-        J_qq = 1.0 - a_q * X_line * g_dq
-        det = J_dd * J_qq - J_dq * J_qd
-        step_d = (J_qq * r_d - J_dq * r_q) / det
-        step_q = (-J_qd * r_d + J_dd * r_q) / det
-        vd, vq = vd - step_d, vq - step_q
-        # the injection at the updated voltage, to first order (exact up to O(step^2))
-        Id_i = Id_i - g_dd * step_d - g_dq * step_q
-        Iq_i = Iq_i - g_qd * step_d - g_qq * step_q
-    if iterations == 0:
-        Id_i, Iq_i, *_ = _injection(vd, vq, P_inj, Q_inj, b_inj)
-        r_d = vd - c_d + a_d * X_line * Iq_i
-        r_q = vq - c_q - a_q * X_line * Id_i
-    # |r| before the last Newton update bounds the error after it (quadratic convergence)
-    residual = torch.sqrt(r_d * r_d + r_q * r_q)
-    vthd = vbd - X_line * Iq_i
-    vthq = vbq + X_line * Id_i
-    Id = (Eq_p - vthq) / XdS
-    Iq = vthd / XqS
-    Vtd, Vtq = Xq * Iq, Eq_p - Xd_p * Id
-    return NetworkSolution(Id, Iq, Vtd, Vtq, Vtd + XT * Iq, Vtq - XT * Id, residual)
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations!r}")
+    XqT, XdT = Xq + XT, Xd_p + XT
+    X_line = torch.rsub(X_tcsc, XL)
+    a_d = (X_line + XqT).reciprocal() * XqT  # (Xq + XT) / X_qΣ
+    a_q = (X_line + XdT).reciprocal() * XdT  # (X'd + XT) / X'_dΣ
+    c_d = a_d * (Vb * torch.sin(delta))
+    c_q = torch.addcmul(Eq_p, a_q, Eq_p - Vb * torch.cos(delta), value=-1.0)
+    A, B = a_d * X_line, a_q * X_line
+    Q = None if _is_zero(Q_inj) else Q_inj
+    b = None if _is_zero(b_inj) else b_inj
+    nd0, nd1, nq0, nq1, d0, d1, d2 = _admittance(P_inj, Q, b, A, B, c_d, c_q)
+
+    def numerator_and_det(sigma):
+        num_d = torch.addcmul(nd0, sigma, nd1)
+        num_q = torch.addcmul(nq0, sigma, nq1)
+        lin = d2 * sigma if d1 is None else torch.addcmul(d1, d2, sigma)  # d1 + d2 σ
+        det = lin * sigma + 1.0 if d0 is None else torch.addcmul(d0, lin, sigma)
+        return num_d, num_q, det, lin
+
+    if sigma_guess is None:
+        sigma = (c_d * c_d + c_q * c_q).clamp_min(V_LOW * V_LOW).reciprocal()
+    else:
+        sigma = sigma_guess
+    for i in range(iterations):
+        num_d, num_q, det, lin = numerator_and_det(sigma)
+        n2 = torch.addcmul(num_d * num_d, num_q, num_q)
+        f = torch.addcmul(sigma * n2, det, det, value=-1.0)
+        # f' = |num|² + 2σ num·n1 - 2 det (d1 + 2 d2 σ)
+        dn = torch.addcmul(num_d * nd1, num_q, nq1)
+        ddet = torch.addcmul(lin, d2, sigma)
+        fp = torch.add(n2, torch.addcmul(sigma * dn, det, ddet, value=-1.0), alpha=2.0)
+        new = (sigma - f / fp).clamp(0.0, _SIGMA_MAX)
+        if i == iterations - 1:
+            residual = (new - sigma).abs()
+        sigma = new
+    num_d, num_q, det, _ = numerator_and_det(sigma)
+    inv_det = det.reciprocal()
+    Vmd, Vmq = num_d * inv_det, num_q * inv_det
+    Iq = Vmd * (1.0 / XqT)
+    Id = (Eq_p - Vmq) * (1.0 / XdT)
+    return NetworkSolution(Id, Iq, Xq * Iq, torch.add(Eq_p, Id, alpha=-Xd_p), Vmd, Vmq, residual,
+                           sigma)

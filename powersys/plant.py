@@ -16,10 +16,18 @@ States (``shared/design/model.md`` section 2; Kundur 1994 §12.4, Padiyar 2008 c
 followed by the farm's states (:mod:`powersys.wind`) when the case has a farm, and by the
 controllers' states. Limits are non-windup: the derivative is zeroed only while the state sits
 on a limit and is pushed further, so gradients pass wherever the limit is inactive.
+
+Speed: the simulator evaluates the right-hand side thousands of times on small batches, where
+each tensor operation costs about a microsecond of dispatch whatever its size. So everything
+that does not depend on the state (controller coefficients, the farm's wind-speed factors, the
+choice of network solution) is computed once in a :class:`RightHandSide`, and the per-call code
+is written with few, fused operations (about 150 per evaluation with the farm and a lead-lag).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
 import torch
@@ -32,7 +40,10 @@ __all__ = [
     "GENERATOR_STATES",
     "Signals",
     "Controller",
+    "ControllerFunction",
+    "prepare_controller",
     "ClosedLoop",
+    "RightHandSide",
 ]
 
 GENERATOR_STATES = ("delta", "omega", "Eq_p", "Efd", "X_tcsc")
@@ -45,8 +56,16 @@ class Signals(NamedTuple):
     domega_dot: Tensor  #: its rate of change dω/dt [pu/s]
 
 
+#: ``(z, signals) -> (dz/dt, output)``: a controller evaluated at fixed parameters.
+ControllerFunction = Callable[[Tensor, Signals], tuple[Tensor, Tensor]]
+
+
 class Controller(Protocol):
-    """What :class:`ClosedLoop` needs from a controller (see :mod:`powersys.controllers`)."""
+    """What :class:`ClosedLoop` needs from a controller (see :mod:`powersys.controllers`).
+
+    A controller may also have a ``prepare()`` method returning a :data:`ControllerFunction`
+    equal to calling it, with its parameter-only work done once (:func:`prepare_controller`).
+    """
 
     n_states: int
     state_names: tuple[str, ...]
@@ -56,10 +75,24 @@ class Controller(Protocol):
         ...
 
 
+def prepare_controller(ctrl: Controller) -> ControllerFunction:
+    """``ctrl.prepare()`` where the controller has it, else the controller itself."""
+    prepare = getattr(ctrl, "prepare", None)
+    return ctrl if prepare is None else prepare()
+
+
+def _stack_broadcast(parts: Sequence[Tensor]) -> Tensor:
+    """Stack on a new last axis, broadcasting first only where the shapes differ."""
+    try:
+        return torch.stack(parts, dim=-1)
+    except RuntimeError:  # stack needs equal shapes
+        return torch.stack(torch.broadcast_tensors(*parts), dim=-1)
+
+
 def _limited_rate(x: Tensor, rate: Tensor, low: float, high: float) -> Tensor:
     """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards."""
-    blocked = ((x >= high) & (rate > 0)) | ((x <= low) & (rate < 0))
-    return torch.where(blocked, torch.zeros_like(rate), rate)
+    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
+    return torch.where(x <= low, rate.clamp_min(0.0), rate)
 
 
 class ClosedLoop(nn.Module):
@@ -75,7 +108,8 @@ class ClosedLoop(nn.Module):
         Controller whose output is the TCSC input ``u_tcsc``.
     network_iterations : int
         Newton iterations of the bus-m solution per evaluation from a warm start, when the farm,
-        a fault or a shunt capacitor is present (two more from a cold start).
+        a fault or a shunt capacitor is present (three more from a cold start). Two keep the
+        error of the bus solution below 1e-10 even through the fast transients after a fault.
 
     Notes
     -----
@@ -87,6 +121,8 @@ class ClosedLoop(nn.Module):
     def __init__(self, op, pss: Controller | None = None, tcsc: Controller | None = None, *,
                  network_iterations: int = 2) -> None:
         super().__init__()
+        if int(network_iterations) < 1:
+            raise ValueError(f"network_iterations must be >= 1, got {network_iterations!r}")
         self.case: StudyCase = op.case
         self.op = op
         self.pss = pss
@@ -123,39 +159,14 @@ class ClosedLoop(nn.Module):
         """Whether the bus-m equations need the iterative solution (farm or shunt capacitor)."""
         return self.has_wind or self.case.network.B_shunt != 0.0
 
-    def solve_network(self, x: Tensor, fault: Tensor | float = 0.0,
-                      dv: Tensor | float = 0.0, Vm_guess=None, iterations: int | None = None,
-                      force_newton: bool | None = None,
-                      farm_power=None) -> network.NetworkSolution:
-        """Network solution for the states ``x`` (..., n_states) (see :mod:`powersys.network`).
-
-        ``farm_power`` optionally passes the farm's ``(P_out, Q_out)`` already computed by the
-        caller (pu of the farm rating), saving a second evaluation of the farm model.
-        """
-        case = self.case
-        g, net = case.generator, case.network
-        delta, Eq_p, X = x[..., 0], x[..., 2], x[..., 4]
-        X = X.clamp(case.tcsc.X_min, case.tcsc.X_max)
-        geometry = dict(Xq=g.Xq, Xd_p=g.Xd_p, XT=net.XT, XL=net.XL, Vb=self.Vb)
-        if force_newton is None:  # a fault needs the iterative solution even without a farm
-            force_newton = isinstance(fault, Tensor) or fault != 0.0
-        if not (self.needs_newton or force_newton):
-            return network.closed_form(delta, Eq_p, X, **geometry)
-        if self.has_wind:
-            P_w, Q_w = farm_power if farm_power is not None else self._wind(x, dv)[1:]
-            P_inj, Q_inj = case.wind.S_rated * P_w, case.wind.S_rated * Q_w
-        else:
-            P_inj = Q_inj = torch.zeros_like(delta)
-        b = fault / net.X_fault - net.B_shunt
-        b = torch.as_tensor(b, dtype=x.dtype, device=x.device)
-        if iterations is None:  # a cold start needs a few more iterations than a warm one
-            iterations = self.network_iterations + (0 if Vm_guess is not None else 2)
-        return network.solve(delta, Eq_p, X, P_inj, Q_inj, b, Vm_guess=Vm_guess,
-                             iterations=iterations, **geometry)
-
-    def _wind(self, x: Tensor, dv: Tensor | float):
-        v = self.wind_speed + dv
-        return wind.derivatives(self.case.wind, x[..., 5:9], v)
+    def state_bounds(self, like: Tensor) -> tuple[Tensor, Tensor]:
+        """Lower and upper bounds (n_states,) of the states: E_fd's and X_TCSC's limits, else
+        infinite; dtype and device of ``like``."""
+        e, t = self.case.exciter, self.case.tcsc
+        lo = torch.full((self.n_states,), -math.inf, dtype=like.dtype, device=like.device)
+        hi = torch.full_like(lo, math.inf)
+        lo[3], hi[3], lo[4], hi[4] = e.Efd_min, e.Efd_max, t.X_min, t.X_max
+        return lo, hi
 
     def project(self, x: Tensor) -> Tensor:
         """Clamp E_fd and X_TCSC into their limits, (..., n_states) -> (..., n_states).
@@ -164,13 +175,42 @@ class ClosedLoop(nn.Module):
         step can still carry it past (E_fd reached 19 pu against a 6 pu ceiling during a fault);
         the simulator projects every step back onto the limits.
         """
-        e, t = self.case.exciter, self.case.tcsc
-        return torch.cat([x[..., :3], x[..., 3:4].clamp(e.Efd_min, e.Efd_max),
-                          x[..., 4:5].clamp(t.X_min, t.X_max), x[..., 5:]], dim=-1)
+        lo, hi = self.state_bounds(x)
+        return x.clamp(lo, hi)
+
+    def right_hand_side(self, *, newton: bool | None = None,
+                        wind_varies: bool = True) -> RightHandSide:
+        """The state equations with everything that does not depend on the state precomputed.
+
+        Parameters
+        ----------
+        newton : bool, optional
+            Use the iterative network solution (default: where :attr:`needs_newton`); a caller
+            that will apply a fault must ask for it.
+        wind_varies : bool
+            Whether calls pass a wind-speed change ``dv``; if not, the farm's wind-speed factors
+            are computed once here.
+        """
+        return RightHandSide(self, newton=self.needs_newton if newton is None else newton,
+                             wind_varies=wind_varies)
+
+    def solve_network(self, x: Tensor, fault: Tensor | float = 0.0,
+                      dv: Tensor | float = 0.0, sigma_guess: Tensor | None = None,
+                      iterations: int | None = None,
+                      force_newton: bool | None = None) -> network.NetworkSolution:
+        """Network solution for the states ``x`` (..., n_states) (see :mod:`powersys.network`)."""
+        fault, dv = _optional(fault), _optional(dv)
+        rhs = self.right_hand_side(newton=self._newton(fault, force_newton),
+                                   wind_varies=dv is not None)
+        return rhs.solve_network(x.unbind(-1), fault, dv, sigma_guess, iterations)[0]
+
+    def _newton(self, fault, force_newton: bool | None) -> bool:
+        # a fault needs the iterative solution even without a farm
+        return self.needs_newton or (fault is not None if force_newton is None else force_newton)
 
     # ------------------------------------------------------------------ dynamics
     def forward(self, x: Tensor, pm_offset: Tensor | float = 0.0, fault: Tensor | float = 0.0,
-                dv: Tensor | float = 0.0, Vm_guess=None,
+                dv: Tensor | float = 0.0, sigma_guess: Tensor | None = None,
                 force_newton: bool | None = None) -> tuple[Tensor, dict[str, Tensor]]:
         """State derivatives of the closed loop.
 
@@ -184,8 +224,8 @@ class ClosedLoop(nn.Module):
             1 while a three-phase fault (reactance ``Network.X_fault``) is on at bus m, else 0.
         dv : Tensor or float, broadcastable to (...)
             Wind-speed change added to the operating point's wind speed [m/s].
-        Vm_guess : (Tensor, Tensor), optional
-            Warm start of the bus-m voltage for the Newton iterations.
+        sigma_guess : Tensor, optional
+            Warm start of the bus-m solution (``aux["sigma"]`` of an earlier evaluation).
         force_newton : bool, optional
             Use the iterative network solution even where the closed form applies; by default
             whenever ``fault`` is a tensor or non-zero.
@@ -195,48 +235,152 @@ class ClosedLoop(nn.Module):
         dx : Tensor, shape (..., n_states)
         aux : dict of Tensor, each (...)
             ``Pe``, ``Vt``, ``Vm``, ``Vmd``, ``Vmq``, ``residual``, ``u_pss``, ``u_tcsc``,
-            ``domega_dot``.
+            ``domega_dot``, and ``sigma`` with the iterative network solution.
         """
-        case = self.case
-        g, e, t = case.generator, case.exciter, case.tcsc
-        delta, omega, Eq_p, Efd, X = (x[..., i] for i in range(5))
-        farm = self._wind(x, dv) if self.has_wind else None
-        sol = self.solve_network(x, fault, dv, Vm_guess, force_newton=force_newton,
-                                 farm_power=None if farm is None else farm[1:])
-        Pe = sol.electrical_power()
-        Vt = sol.Vt
-        domega = omega - 1.0
-        omega_dot = (self.Pm + pm_offset - Pe - g.D * domega) / g.M
-        signals = Signals(domega, omega_dot)
-        zero = torch.zeros_like(delta)
-        u_pss, dz_pss = self._control(self.pss, x[..., self._pss_slice], signals, zero)
-        u_tcsc, dz_tcsc = self._control(self.tcsc, x[..., self._tcsc_slice], signals, zero)
-        Eq = Eq_p + (g.Xd - g.Xd_p) * sol.Id
-        Efd_rate = (e.KA * (self.Vref - Vt + u_pss) - Efd) / e.TA
-        X_rate = (t.X0 + t.Ks * u_tcsc - X) / t.Ts
-        parts = [
-            g.omega_b * domega,
-            omega_dot,
-            (Efd.clamp(e.Efd_min, e.Efd_max) - Eq) / g.Td0_p,
-            _limited_rate(Efd, Efd_rate, e.Efd_min, e.Efd_max),
-            _limited_rate(X, X_rate, t.X_min, t.X_max),
-        ]
-        dx = torch.stack(torch.broadcast_tensors(*parts), dim=-1)
-        pieces = [dx]
-        if farm is not None:
-            pieces.append(farm[0])
-        pieces += [dz for dz in (dz_pss, dz_tcsc) if dz is not None]
-        if len(pieces) > 1:
-            batch = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
-            dx = torch.cat([p.expand(*batch, p.shape[-1]) for p in pieces], dim=-1)
-        aux = {"Pe": Pe, "Vt": Vt, "Vm": sol.Vm, "Vmd": sol.Vmd, "Vmq": sol.Vmq,
-               "residual": sol.residual, "u_pss": u_pss, "u_tcsc": u_tcsc,
-               "domega_dot": omega_dot}
-        return dx, aux
+        fault, dv = _optional(fault), _optional(dv)
+        rhs = self.right_hand_side(newton=self._newton(fault, force_newton),
+                                   wind_varies=dv is not None)
+        return rhs(x, self.Pm + pm_offset, fault, dv, sigma_guess)
 
-    @staticmethod
-    def _control(ctrl, z: Tensor, signals: Signals, zero: Tensor):
-        if ctrl is None:
-            return zero, None
-        dz, y = ctrl(z, signals)
-        return y, dz
+
+def _optional(value: Tensor | float) -> Tensor | float | None:
+    """A disturbance input, or None for the Python number 0 (nothing applied)."""
+    return None if not isinstance(value, Tensor) and value == 0 else value
+
+
+class RightHandSide:
+    """The closed loop's state equations, prepared for many evaluations (the simulator's hot path).
+
+    Build it with :meth:`ClosedLoop.right_hand_side`; it holds the prepared controllers, the
+    farm's wind-speed factors and the model's constants, so it must be rebuilt after the
+    parameters change.
+    """
+
+    def __init__(self, loop: ClosedLoop, *, newton: bool, wind_varies: bool) -> None:
+        self.loop = loop
+        self.newton = newton
+        case = loop.case
+        g, e, t, net = case.generator, case.exciter, case.tcsc, case.network
+        self.farm = case.wind
+        self.wind_varies = wind_varies and self.farm is not None
+        self.pss = None if loop.pss is None else prepare_controller(loop.pss)
+        self.tcsc = None if loop.tcsc is None else prepare_controller(loop.tcsc)
+        self.terms = None
+        if self.farm is not None and not self.wind_varies:
+            v = loop.wind_speed
+            on = bool(((v >= self.farm.v_cut_in) & (v <= self.farm.v_cut_out)).all())
+            self.terms = wind.speed_terms(self.farm, v, assume_on=on)
+        self.geometry = dict(Xq=g.Xq, Xd_p=g.Xd_p, XT=net.XT, XL=net.XL, Vb=loop.Vb)
+        self.b_shunt = -net.B_shunt
+        self.inv_X_fault = 1.0 / net.X_fault
+        self.S_rated = None if self.farm is None else self.farm.S_rated
+        self.q_factor = None if self.farm is None else self.farm.power_factor_q
+        # the state equations' constants, in the form the per-call code uses them
+        self.D, self.inv_M, self.omega_b = g.D, 1.0 / g.M, g.omega_b
+        self.Xd_gap, self.inv_Td0 = g.Xd - g.Xd_p, 1.0 / g.Td0_p
+        self.KA_TA, self.inv_TA = e.KA / e.TA, 1.0 / e.TA
+        self.Efd_limits = (e.Efd_min, e.Efd_max)
+        self.X0_Ts, self.Ks_Ts, self.inv_Ts = t.X0 / t.Ts, t.Ks / t.Ts, 1.0 / t.Ts
+        self.X_limits = (t.X_min, t.X_max)
+        self.pss_slice, self.tcsc_slice = loop._pss_slice, loop._tcsc_slice
+
+    def solve_network(self, s: Sequence[Tensor], fault: Tensor | float | None,
+                      dv: Tensor | float | None, sigma_guess: Tensor | None = None,
+                      iterations: int | None = None):
+        """Network solution and the farm's rates for the state components ``s`` (x unbound)."""
+        delta, Eq_p, X = s[0], s[2], s[4].clamp(*self.X_limits)
+        farm_rates = None
+        P_inj = Q_inj = None
+        if self.farm is not None:
+            terms = self.terms
+            if self.wind_varies:
+                v = self.loop.wind_speed if dv is None else self.loop.wind_speed + dv
+                terms = wind.speed_terms(self.farm, v)
+            *farm_rates, p_out = wind.rates(self.farm, s[5], s[6], s[7], s[8], terms)
+            P_inj = p_out * self.S_rated
+            if self.q_factor != 0.0:
+                Q_inj = P_inj * self.q_factor
+        if not self.newton:
+            return network.closed_form(delta, Eq_p, X, **self.geometry), farm_rates
+        b = None if fault is None else fault * self.inv_X_fault
+        if self.b_shunt != 0.0:
+            b = self.b_shunt if b is None else b + self.b_shunt
+        if iterations is None:  # a cold start needs a few more iterations than a warm one
+            iterations = self.loop.network_iterations + (0 if sigma_guess is not None else 3)
+        sol = network.solve(delta, Eq_p, X, 0.0 if P_inj is None else P_inj, Q_inj, b,
+                            sigma_guess=sigma_guess, iterations=iterations, **self.geometry)
+        return sol, farm_rates
+
+    def __call__(self, x: Tensor, Pm: Tensor, fault: Tensor | float | None = None,
+                 dv: Tensor | float | None = None,
+                 sigma_guess: Tensor | None = None) -> tuple[Tensor, dict[str, Tensor]]:
+        """State derivatives (see :meth:`ClosedLoop.forward`).
+
+        Parameters
+        ----------
+        x : Tensor, shape (..., n_states)
+        Pm : Tensor, broadcastable to (...)
+            Mechanical power [pu] (the equilibrium's plus any step).
+        fault : Tensor, optional
+            1 while the fault is on, 0 otherwise; None: no fault.
+        dv : Tensor, optional
+            Wind-speed change [m/s] (used only if built with ``wind_varies=True``).
+        sigma_guess : Tensor, optional
+            Warm start of the network solution.
+
+        Returns
+        -------
+        dx : Tensor, shape (..., n_states)
+        aux : dict of Tensor
+            As :meth:`ClosedLoop.forward`.
+        """
+        s = x.unbind(-1)
+        omega, Eq_p, Efd, X = s[1], s[2], s[3], s[4]
+        sol, farm_rates = self.solve_network(s, fault, dv, sigma_guess)
+        Pe = sol.electrical_power()
+        Vt = torch.hypot(sol.Vtd, sol.Vtq)
+        domega = omega - 1.0
+        accel = Pm - Pe if self.D == 0.0 else torch.add(Pm - Pe, domega, alpha=-self.D)
+        omega_dot = accel * self.inv_M
+        signals = Signals(domega, omega_dot)
+        pieces = []
+        u_pss = u_tcsc = None
+        if self.pss is not None:
+            dz_pss, u_pss = self.pss(x[..., self.pss_slice], signals)
+            pieces.append(dz_pss)
+        if self.tcsc is not None:
+            dz_tcsc, u_tcsc = self.tcsc(x[..., self.tcsc_slice], signals)
+            pieces.append(dz_tcsc)
+        # T'd0 dE'q/dt = E_fd - E'q - (X_d - X'_d) I_d
+        Eq_rate = torch.add(Efd.clamp(*self.Efd_limits) - Eq_p, sol.Id,
+                            alpha=-self.Xd_gap) * self.inv_Td0
+        # T_A dE_fd/dt = K_A (V_ref - V_t + u_pss) - E_fd
+        v_err = self.loop.Vref - Vt if u_pss is None else self.loop.Vref - Vt + u_pss
+        Efd_rate = torch.add(v_err * self.KA_TA, Efd, alpha=-self.inv_TA)
+        # T_s dX/dt = X_0 + K_s u_tcsc - X
+        X_rate = torch.add(X * -self.inv_Ts, self.X0_Ts)
+        if u_tcsc is not None:
+            X_rate = torch.add(X_rate, u_tcsc, alpha=self.Ks_Ts)
+        parts = [domega * self.omega_b, omega_dot, Eq_rate,
+                 _limited_rate(Efd, Efd_rate, *self.Efd_limits),
+                 _limited_rate(X, X_rate, *self.X_limits)]
+        if farm_rates is not None:
+            parts += farm_rates
+        dx = _stack_broadcast(parts)
+        if pieces:
+            pieces.insert(0, dx)
+            try:
+                dx = torch.cat(pieces, dim=-1)
+            except RuntimeError:  # batch shapes differ: broadcast first
+                batch = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
+                dx = torch.cat([p.expand(*batch, p.shape[-1]) for p in pieces], dim=-1)
+        zero = None
+        if u_pss is None or u_tcsc is None:
+            zero = torch.zeros_like(domega)
+        aux = {"Pe": Pe, "Vt": Vt, "Vm": torch.hypot(sol.Vmd, sol.Vmq), "Vmd": sol.Vmd,
+               "Vmq": sol.Vmq, "residual": sol.residual,
+               "u_pss": zero if u_pss is None else u_pss,
+               "u_tcsc": zero if u_tcsc is None else u_tcsc, "domega_dot": omega_dot}
+        if sol.sigma is not None:
+            aux["sigma"] = sol.sigma
+        return dx, aux

@@ -19,7 +19,7 @@ import logging
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import torch
@@ -34,6 +34,8 @@ logger = logging.getLogger(__name__)
 #: Flag a network solution whose residual at the start of its last Newton step exceeds this [pu]
 #: (the error after that step is of the order of its square).
 _NETWORK_TOL = 1e-3
+#: Algebraic signals recorded on the time grid, besides the states.
+_TRACES = ("Pe", "Vt", "Vm", "u_pss", "u_tcsc", "domega_dot")
 
 
 @dataclass(frozen=True)
@@ -259,23 +261,27 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     x = (system.initial_state() if x0 is None else x0).clone()
     if not torch.isfinite(x).all():
         raise ValueError("x0 must be finite")
+    args = (system, disturbances, x, n_steps, dt, record_every, delta_limit, omega_limit,
+            compile, warn_diverged)
+    if torch.is_grad_enabled():
+        return _integrate(*args)
+    # without autograd, inference mode saves the per-operation bookkeeping (about 15 % here);
+    # the results are cloned out of it so that they are ordinary tensors for the caller
+    with torch.inference_mode():
+        result = _integrate(*args)
+    return replace(result, **{f.name: getattr(result, f.name).clone() for f in fields(result)
+                              if isinstance(getattr(result, f.name), Tensor)})
+
+
+def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n_steps: int,
+               dt: float, record_every: int, delta_limit: float, omega_limit: float,
+               compile: bool, warn_diverged: bool) -> SimulationResult:
+    """The RK4 loop of :func:`simulate` (arguments validated there)."""
     dtype, device = x.dtype, x.device
     t_half = torch.arange(2 * n_steps + 1, dtype=dtype, device=device) * (dt / 2)
     t_mid = t_half[1::2]
-    Pm = system.Pm.to(dtype)
-    # P_m offset = pm_abs + pm_frac * Pm, so S disturbances broadcast against the op batch
-    pm_abs = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step, t_mid)
-    pm_frac = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step_frac,
-                       t_mid)
-    fault = _signals(disturbances, Disturbance.fault_on, t_mid)
-    dv = _signals(disturbances, Disturbance.wind_deviation, t_half)
-    force_newton = any(d.has_fault for d in disturbances)
-    uses_wind = system.has_wind and any(
-        d.wind_step or d.gust_amplitude or d.wind_series is not None for d in disturbances)
-    if not uses_wind:
-        dv = torch.zeros_like(dv[..., :1]).expand_as(dv)
-
     # broadcast everything to the full batch shape once
+    Pm = system.Pm.to(dtype)
     if len(disturbances) > 1:
         try:
             torch.broadcast_shapes(Pm.shape, (len(disturbances),))
@@ -285,71 +291,89 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
                 f"which does not broadcast with the system's batch shape {tuple(Pm.shape)}; "
                 "give the operating points a trailing axis of length 1 (e.g. P[:, None])"
             ) from None
+    # P_m = Pm + pm_abs + pm_frac * Pm at every step, (..., n_steps)
+    pm_abs = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step, t_mid)
+    pm_frac = _signals(disturbances, lambda d, t: (t >= d.pm_time).to(t.dtype) * d.pm_step_frac,
+                       t_mid)
+    pm = torch.addcmul(Pm.unsqueeze(-1) + pm_abs, Pm.unsqueeze(-1), pm_frac)
+    force_newton = any(d.has_fault for d in disturbances)
+    fault = _signals(disturbances, Disturbance.fault_on, t_mid) if force_newton else None
+    uses_wind = system.has_wind and any(
+        d.wind_step or d.gust_amplitude or d.wind_series is not None for d in disturbances)
+    dv = _signals(disturbances, Disturbance.wind_deviation, t_half) if uses_wind else None
+    newton = system.needs_newton or force_newton
+    rhs = system.right_hand_side(newton=newton, wind_varies=uses_wind)
 
-    def pm_at(k: int) -> Tensor:
-        return pm_abs[..., k] + pm_frac[..., k] * Pm
+    def fault_at(k: int):
+        return None if fault is None else fault[..., k]
 
-    dx, aux = system(x, pm_at(0), fault[..., 0], dv[..., 0], force_newton=force_newton)
+    def dv_at(k: int):
+        return None if dv is None else dv[..., k]
+
+    dx, aux = rhs(x, pm[..., 0], fault_at(0), dv_at(0))
     batch = dx.shape[:-1]
     x = x.expand(*batch, x.shape[-1]).clone()
-    delta0 = system.delta0.to(dtype).expand(batch)
-
-    def rhs(x, pm_k, fault_k, dv_k, guess):
-        dx, aux = system(x, pm_k, fault_k, dv_k, Vm_guess=guess, force_newton=force_newton)
-        return dx, aux
+    lo, hi = system.state_bounds(x)
+    # divergence: |x - x_ref| beyond the limits (δ, ω) or not finite (any state)
+    x_ref = torch.zeros_like(x)
+    x_ref[..., 0] = system.delta0.to(dtype)
+    x_ref[..., 1] = 1.0
+    limit = torch.full_like(lo, torch.finfo(dtype).max)
+    limit[0], limit[1] = delta_limit, omega_limit
 
     def rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess):
         k1, a1 = rhs(x, pm_k, fault_k, dv0, guess)
-        g = (a1["Vmd"], a1["Vmq"])
-        k2, a2 = rhs(x + 0.5 * dt * k1, pm_k, fault_k, dv1, g)
-        k3, a3 = rhs(x + 0.5 * dt * k2, pm_k, fault_k, dv1, (a2["Vmd"], a2["Vmq"]))
-        k4, a4 = rhs(x + dt * k3, pm_k, fault_k, dv2, (a3["Vmd"], a3["Vmq"]))
-        x_new = system.project(x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-        residual = torch.maximum(torch.maximum(a1["residual"], a2["residual"]),
-                                 torch.maximum(a3["residual"], a4["residual"]))
-        return x_new, a1, (a4["Vmd"], a4["Vmq"]), residual
+        k2, a2 = rhs(torch.add(x, k1, alpha=0.5 * dt), pm_k, fault_k, dv1, a1.get("sigma"))
+        k3, a3 = rhs(torch.add(x, k2, alpha=0.5 * dt), pm_k, fault_k, dv1, a2.get("sigma"))
+        k4, a4 = rhs(torch.add(x, k3, alpha=dt), pm_k, fault_k, dv2, a3.get("sigma"))
+        x_new = torch.add(x, torch.add(k1 + k4, k2 + k3, alpha=2.0), alpha=dt / 6.0)
+        x_new = x_new.clamp(lo, hi)  # the projection of ClosedLoop.project
+        residual = None
+        if newton:
+            residual = torch.maximum(torch.maximum(a1["residual"], a2["residual"]),
+                                     torch.maximum(a3["residual"], a4["residual"]))
+        return x_new, a1, a4.get("sigma"), residual
 
     def advance(x, diverged, t_div, t_next, pm_k, fault_k, dv0, dv1, dv2, guess):
         """One RK4 step plus the per-element divergence flags and freezing (no host sync, so
         the whole step compiles into one graph)."""
         x_new, a1, guess_new, residual = rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess)
-        bad = ~torch.isfinite(x_new).all(-1)
-        bad = bad | ((x_new[..., 0] - delta0).abs() > delta_limit)
-        bad = bad | ((x_new[..., 1] - 1.0).abs() > omega_limit)
-        bad = bad | ~(residual < _NETWORK_TOL)
+        ok = ((x_new - x_ref).abs() <= limit).all(-1)  # NaN compares False
+        if residual is not None:
+            ok = ok & (residual < _NETWORK_TOL)
+        bad = ~ok
         t_div = torch.where(bad & ~diverged, t_next, t_div)
         diverged = diverged | bad
         x_next = torch.where(diverged.unsqueeze(-1), x, x_new)
         if guess is not None:
-            guess_new = tuple(torch.where(diverged, g_old, g_new)
-                              for g_old, g_new in zip(guess, guess_new, strict=True))
-        return x_next, diverged, t_div, a1, guess_new
+            guess_new = torch.where(diverged, guess, guess_new)
+        # only the traced signals leave the step (each output of a compiled step costs a buffer)
+        return x_next, diverged, t_div, {k: a1[k] for k in _TRACES}, guess_new
 
     step = torch.compile(advance, dynamic=False) if compile else advance
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)
     t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
     # contiguous: a stride-0 warm start would make torch.compile specialise the first step apart
-    guess = None
-    if system.needs_newton or force_newton:
-        guess = (aux["Vmd"].expand(batch).contiguous(), aux["Vmq"].expand(batch).contiguous())
+    guess = aux["sigma"].expand(batch).contiguous() if newton else None
     # steps at which the network switches get a cold start of the bus-m Newton iteration
-    fault_cpu = fault.reshape(-1, n_steps).cpu()
-    switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()
+    switching = [False] * n_steps
+    if fault is not None:
+        fault_cpu = fault.reshape(-1, n_steps).cpu()
+        switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()
     t_next = (torch.arange(1, n_steps + 1, dtype=dtype, device=device) * dt).unsqueeze(-1)
     xs, auxs = [], []
     for k in range(n_steps):
         if k % record_every == 0:
             xs.append(x)
         x, diverged, t_div, a1, guess_new = step(
-            x, diverged, t_div, t_next[k], pm_at(k), fault[..., k], dv[..., 2 * k],
-            dv[..., 2 * k + 1], dv[..., 2 * k + 2], None if switching[k] else guess)
+            x, diverged, t_div, t_next[k], pm[..., k], fault_at(k), dv_at(2 * k),
+            dv_at(2 * k + 1), dv_at(2 * k + 2), None if switching[k] else guess)
         if guess is not None:
             guess = guess_new
         if k % record_every == 0:
             auxs.append(a1)
     if n_steps % record_every == 0:
-        _, a_end = system(x, pm_at(n_steps - 1), fault[..., -1], dv[..., -1], Vm_guess=guess,
-                          force_newton=force_newton)
+        _, a_end = rhs(x, pm[..., -1], fault_at(n_steps - 1), dv_at(2 * n_steps), guess)
         xs.append(x)
         auxs.append(a_end)
     n_div = int(diverged.sum())
@@ -361,9 +385,5 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     def trace(key):
         return torch.stack([torch.broadcast_to(a[key], batch) for a in auxs], dim=-1)
 
-    return SimulationResult(
-        t=t, x=torch.stack(xs, dim=-2), state_names=system.state_names,
-        Pe=trace("Pe"), Vt=trace("Vt"), Vm=trace("Vm"), u_pss=trace("u_pss"),
-        u_tcsc=trace("u_tcsc"), domega_dot=trace("domega_dot"), diverged=diverged,
-        t_diverged=t_div,
-    )
+    return SimulationResult(t=t, x=torch.stack(xs, dim=-2), state_names=system.state_names,
+                            diverged=diverged, t_diverged=t_div, **{k: trace(k) for k in _TRACES})

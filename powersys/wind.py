@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
@@ -53,6 +53,9 @@ __all__ = [
     "aero_power",
     "mppt_power",
     "derivatives",
+    "SpeedTerms",
+    "speed_terms",
+    "rates",
     "equilibrium",
     "regime_name",
     "plot_power_curve",
@@ -88,17 +91,22 @@ _BISECT_ITERS = 80
 
 
 def _cp_slootweg(lam: Tensor, beta: Tensor) -> Tensor:
-    # Slootweg et al. (2003): c1..c9 = 0.73, 151, 0.58, 0.002, 2.14, 13.2, 18.4, -0.02, 0.003.
+    # Slootweg et al. (2003): c1..c9 = 0.73, 151, 0.58, 0.002, 2.14, 13.2, 18.4, -0.02, 0.003;
+    # Cp = c1 (c2 inv - c3 beta - c4 beta^c5 - c6) exp(-c7 inv), written with c1 folded in
     c1, c2, c3, c4, c5, c6, c7, c8, c9 = 0.73, 151.0, 0.58, 0.002, 2.14, 13.2, 18.4, -0.02, 0.003
-    inv = 1.0 / (lam + c8 * beta).clamp(min=_DEN_MIN) - c9 / (beta**3 + 1.0)
-    return c1 * (c2 * inv - c3 * beta - c4 * beta**c5 - c6) * torch.exp(-c7 * inv)
+    inv = torch.add(torch.add(lam, beta, alpha=c8).clamp(min=_DEN_MIN).reciprocal(),
+                    (beta**3 + 1.0).reciprocal(), alpha=-c9)
+    poly = torch.add(torch.add(inv * (c1 * c2), beta, alpha=-c1 * c3), beta**c5, alpha=-c1 * c4)
+    return (poly - c1 * c6) * torch.exp(inv * -c7)
 
 
 def _cp_matlab(lam: Tensor, beta: Tensor) -> Tensor:
     # MathWorks wind-turbine block: c1..c6 = 0.5176, 116, 0.4, 5, 21, 0.0068.
     c1, c2, c3, c4, c5, c6 = 0.5176, 116.0, 0.4, 5.0, 21.0, 0.0068
-    inv = 1.0 / (lam + 0.08 * beta).clamp(min=_DEN_MIN) - 0.035 / (beta**3 + 1.0)
-    return c1 * (c2 * inv - c3 * beta - c4) * torch.exp(-c5 * inv) + c6 * lam
+    inv = torch.add(torch.add(lam, beta, alpha=0.08).clamp(min=_DEN_MIN).reciprocal(),
+                    (beta**3 + 1.0).reciprocal(), alpha=-0.035)
+    poly = torch.add(inv * (c1 * c2), beta, alpha=-c1 * c3) - c1 * c4
+    return torch.add(poly * torch.exp(inv * -c5), lam, alpha=c6)
 
 
 def _dcp_dlam_slootweg_beta0(lam: float) -> float:
@@ -256,6 +264,39 @@ def _active(farm: WindFarm, v: Tensor) -> Tensor:
     return (v >= farm.v_cut_in) & (v <= farm.v_cut_out)
 
 
+class SpeedTerms(NamedTuple):
+    """The factors of the farm's equations that depend on the wind speed only, each (...).
+
+    Computed once per wind speed by :func:`speed_terms`, so a simulation at constant wind pays
+    for them once rather than at every right-hand-side evaluation.
+    """
+
+    on: Tensor | None  #: 1 where ``v_cut_in <= v <= v_cut_out`` (farm on), else 0; None: all on
+    lam_per_omega: Tensor  #: ``lam / omega_r = lam_opt v_sync / v``
+    power_scale: Tensor  #: ``(v / v_rated)^3 / Cp_max``, 0 where the farm is off
+
+
+def speed_terms(farm: WindFarm, v: Tensor, *, assume_on: bool = False) -> SpeedTerms:
+    """:class:`SpeedTerms` for wind speeds ``v`` (...) [m/s].
+
+    Where the farm is off, ``v`` is replaced by ``v_sync`` in the factors (so ``v = 0`` gives no
+    NaN values or gradients) and ``power_scale`` is 0. ``assume_on=True`` (for a caller that has
+    checked every ``v`` is within the cut-in/cut-out range) leaves ``on`` as None, which skips the
+    masking of every output.
+    """
+    cp_max, lam_opt = cp_optimum(farm.cp_model)
+    active = _active(farm, v)
+    v_safe = torch.where(active, v, torch.full_like(v, farm.v_sync))
+    on = active.to(v.dtype)
+    power_scale = (v_safe * (1.0 / farm.v_rated)) ** 3 * (on * (1.0 / cp_max))
+    return SpeedTerms(None if assume_on else on, (lam_opt * farm.v_sync) / v_safe, power_scale)
+
+
+def _aero(farm: WindFarm, omega_r: Tensor, beta: Tensor, terms: SpeedTerms) -> Tensor:
+    cp = CP_MODELS[farm.cp_model][0](terms.lam_per_omega * omega_r, beta.clamp(min=0.0))
+    return terms.power_scale * cp.clamp(min=0.0)
+
+
 def aero_power(
     farm: WindFarm, omega_r: Tensor | float, beta: Tensor | float, v: Tensor | float
 ) -> Tensor:
@@ -282,12 +323,16 @@ def aero_power(
     """
     _check_farm(farm)
     omega_r, beta, v = _as_tensors(omega_r, beta, v)
-    cp_max, lam_opt = cp_optimum(farm.cp_model)
-    active = _active(farm, v)
-    v_safe = torch.where(active, v, torch.full_like(v, farm.v_sync))
-    lam = (lam_opt * farm.v_sync) * omega_r / v_safe
-    p = (v_safe / farm.v_rated) ** 3 * power_coefficient(lam, beta, farm.cp_model) / cp_max
-    return torch.where(active, p, torch.zeros_like(p))
+    p = _aero(farm, omega_r, beta, speed_terms(farm, v))
+    return p.expand(torch.broadcast_shapes(omega_r.shape, beta.shape, v.shape))
+
+
+def _mppt(farm: WindFarm, omega_r: Tensor) -> Tensor:
+    # at omega_r >= omega_rated the ramp is 1 and k_opt omega_r^3 >= 1, so the clamp gives the
+    # rated power (and a zero slope) without a separate branch
+    k_opt = (farm.v_sync / farm.v_rated) ** 3
+    ramp = ((omega_r - farm.omega_min) * (k_opt / OMEGA_MIN_BAND)).clamp(0.0, k_opt)
+    return (ramp * omega_r.clamp(min=farm.omega_min + OMEGA_MIN_BAND) ** 3).clamp(max=1.0)
 
 
 def mppt_power(farm: WindFarm, omega_r: Tensor | float) -> Tensor:
@@ -318,11 +363,34 @@ def mppt_power(farm: WindFarm, omega_r: Tensor | float) -> Tensor:
     """
     _check_farm(farm)
     (omega_r,) = _as_tensors(omega_r)
-    k_opt = (farm.v_sync / farm.v_rated) ** 3
-    w_b = farm.omega_min + OMEGA_MIN_BAND
-    ramp = ((omega_r - farm.omega_min) / OMEGA_MIN_BAND).clamp(0.0, 1.0)
-    p = (ramp * (k_opt * omega_r.clamp(min=w_b) ** 3)).clamp(max=1.0)
-    return torch.where(omega_r >= farm.omega_rated, torch.ones_like(p), p)
+    return _mppt(farm, omega_r)
+
+
+def rates(farm: WindFarm, omega_r: Tensor, p_w: Tensor, beta: Tensor, z: Tensor,
+          terms: SpeedTerms) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """The farm's equations on its four states given separately (the simulator's hot path).
+
+    No validation (see :func:`derivatives`, which validates and then calls this).
+
+    Returns
+    -------
+    (d_omega_r, d_P_w, d_beta, d_z, P_out) : tuple of Tensor, each broadcast over the inputs
+        The time derivatives of :data:`STATE_NAMES` and the active power injected [pu of the
+        farm's rating]; all zero where the farm is off.
+    """
+    lo, hi = OMEGA_TORQUE_CLAMP
+    omega_t = omega_r.clamp(lo * farm.omega_min, hi * farm.omega_max)
+    d_omega = (_aero(farm, omega_r, beta, terms) - p_w) / omega_t * (0.5 / farm.H_w)
+    d_p = (_mppt(farm, omega_r) - p_w) * (1.0 / farm.T_conv)
+    e = omega_r - farm.omega_rated
+    raw = torch.add(z, e, alpha=farm.Kp_pitch)
+    beta_cmd = raw.clamp(0.0, farm.beta_max)
+    d_z = torch.add((beta_cmd - raw) * (1.0 / farm.T_antiwindup), e, alpha=farm.Ki_pitch)
+    d_beta = ((beta_cmd - beta) * (1.0 / farm.T_pitch)).clamp(-farm.pitch_rate, farm.pitch_rate)
+    if terms.on is None:
+        return d_omega, d_p, d_beta, d_z, p_w
+    on = terms.on
+    return d_omega * on, d_p * on, d_beta * on, d_z * on, p_w * on
 
 
 def derivatives(farm: WindFarm, x_w: Tensor, v: Tensor | float) -> tuple[Tensor, Tensor, Tensor]:
@@ -366,24 +434,9 @@ def derivatives(farm: WindFarm, x_w: Tensor, v: Tensor | float) -> tuple[Tensor,
         else torch.as_tensor(v, dtype=x_w.dtype, device=x_w.device)
     )
     batch = torch.broadcast_shapes(x_w.shape[:-1], v.shape)
-    omega, p_w, beta, z = (s.expand(batch) for s in x_w.unbind(-1))
-    v = v.expand(batch)
-    active = _active(farm, v)
-
-    lo, hi = OMEGA_TORQUE_CLAMP
-    omega_t = omega.clamp(lo * farm.omega_min, hi * farm.omega_max)
-    d_omega = (aero_power(farm, omega, beta, v) - p_w) / omega_t / (2.0 * farm.H_w)
-    d_p = (mppt_power(farm, omega) - p_w) / farm.T_conv
-
-    e = omega - farm.omega_rated
-    raw = farm.Kp_pitch * e + z
-    beta_cmd = raw.clamp(0.0, farm.beta_max)
-    d_z = farm.Ki_pitch * e + (beta_cmd - raw) / farm.T_antiwindup
-    d_beta = ((beta_cmd - beta) / farm.T_pitch).clamp(-farm.pitch_rate, farm.pitch_rate)
-
-    dx = torch.stack((d_omega, d_p, d_beta, d_z), dim=-1)
-    dx = torch.where(active.unsqueeze(-1), dx, torch.zeros_like(dx))
-    p_out = torch.where(active, p_w, torch.zeros_like(p_w))
+    *dx, p_out = rates(farm, *x_w.unbind(-1), speed_terms(farm, v))
+    dx = torch.stack(torch.broadcast_tensors(*dx), dim=-1).expand(*batch, N_STATES)
+    p_out = p_out.expand(batch)
     return dx, p_out, farm.power_factor_q * p_out
 
 

@@ -154,15 +154,15 @@ def test_newton_residual_converges_quadratically():
         s = network.solve(delta, Eq_p, X, P, Q, b, Vb=VB, iterations=k, **GEOMETRY)
         res.append(s.residual.max().item())
         err.append(torch.hypot(s.Vmd - converged.Vmd, s.Vmq - converged.Vmq).max().item())
-    # residual sequence |r_k| (before the k-th update): r_{k+1} <= C r_k^2 with C of order 1
+    # |Δσ_k| of the k-th Newton step: |Δσ_{k+1}| <= C |Δσ_k|^2 with C of order 1
     assert res[0] > 1e-2  # a cold start far enough away for the rate to be visible
-    # (observed: C = 0.18 on each of the three steps before rounding takes over)
-    for k in range(3):
+    # (observed: 0.046, 3.2e-5, 6.1e-11, then rounding: C = 0.015 and 0.06)
+    for k in range(2):
         assert res[k + 1] < 0.5 * res[k] ** 2, res
-    assert res[4] < 1e-15, res
-    # the bus-m voltage error after k iterations: quadratic too
-    assert err[0] > 1e-5, err
-    for k in range(3):
+    assert res[3] < 1e-15, res
+    # the bus-m voltage error after k iterations: quadratic too, and bounded by the step
+    assert err[0] > 1e-6, err
+    for k in range(2):
         assert err[k + 1] < 1.0 * err[k] ** 2 + 1e-15, err
     assert err[3] < 1e-15, err
 
@@ -171,11 +171,39 @@ def test_warm_start_needs_fewer_iterations():
     delta, Eq_p, X = _random_states(16, seed=7)
     P, Q, b = _t(0.3), _t(0.0), _t(0.0)
     s1 = network.solve(delta, Eq_p, X, P, Q, b, Vb=VB, iterations=20, **GEOMETRY)
-    # a neighbouring state warm-started from s1's bus voltage: 2 iterations reach 1e-12
+    # a neighbouring state warm-started from s1's σ: 2 iterations reach 1e-12 ...
     s2 = network.solve(delta + 1e-3, Eq_p, X, P, Q, b, Vb=VB, iterations=2,
-                       Vm_guess=(s1.Vmd, s1.Vmq), **GEOMETRY)
+                       sigma_guess=s1.sigma, **GEOMETRY)
     for r in _network_residuals(s2, delta + 1e-3, Eq_p, X, 0.3, 0.0, 0.0, Vb=VB, **GEOMETRY):
         assert np.abs(r).max() < 1e-12
+    # ... and one (what the simulator uses between RK4 stages) leaves an error of the order of
+    # the square of the step, reported as the residual
+    s3 = network.solve(delta + 1e-3, Eq_p, X, P, Q, b, Vb=VB, iterations=1,
+                       sigma_guess=s1.sigma, **GEOMETRY)
+    kcl = _network_residuals(s3, delta + 1e-3, Eq_p, X, 0.3, 0.0, 0.0, Vb=VB, **GEOMETRY)[-1]
+    assert 1e-16 < np.abs(kcl).max() < 1e-8
+    assert float(s3.residual.max()) < 1e-3
+    assert float((s3.sigma - s2.sigma).abs().max()) < float(s3.residual.max()) ** 2
+
+
+def test_solution_satisfies_the_network_equations_for_its_own_sigma():
+    """After any number of iterations V_m solves the linear bus equation exactly for the
+    returned σ (only the farm's power is off): the KCL holds with I_inj = y(σ) V_m."""
+    delta, Eq_p, X = _random_states(12, seed=11)
+    P, Q, b = _t(0.3), _t(0.05), _t(0.2)
+    s = network.solve(delta, Eq_p, X, P, Q, b, Vb=VB, iterations=1, **GEOMETRY)
+    I, _, Vm = _phasors(s)
+    y = s.sigma.numpy() * (0.3 - 0.05j) + 0.2j
+    Vb_dq = VB * (np.sin(delta.numpy()) + 1j * np.cos(delta.numpy()))
+    kcl = I + y * Vm - (Vm - Vb_dq) / (1j * (GEOMETRY["XL"] - X.numpy()))
+    assert np.abs(kcl).max() < 1e-13
+    assert float(s.residual.max()) > 1e-6  # one cold iteration: σ itself not yet converged
+
+
+def test_iterations_must_be_positive():
+    delta, Eq_p, X = _random_states(2, seed=12)
+    with pytest.raises(ValueError, match="iterations"):
+        network.solve(delta, Eq_p, X, _t(0.3), Vb=VB, iterations=0, **GEOMETRY)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -208,9 +236,27 @@ def test_injection_is_continuous_at_v_low():
     for scale in (1 - 1e-9, 1 + 1e-9):
         v = network.V_LOW * scale
         vd, vq = _t(v * 0.6), _t(v * 0.8)
-        Id, Iq, *_ = network._injection(vd, vq, P, Q, b)
+        Id, Iq = network.injection_current(vd, vq, P, Q, b)
         vals.append(complex(Id, Iq))
     assert abs(vals[0] - vals[1]) < 1e-8
+    # and above V_LOW it delivers exactly S = P + jQ: V conj(I) = P + jQ
+    vd, vq = _t(0.9 * 0.6), _t(0.9 * 0.8)
+    Id, Iq = network.injection_current(vd, vq, P, Q, b)
+    S = complex(vd, vq) * np.conj(complex(Id, Iq))
+    assert abs(S - (0.3 + 0.1j)) < 1e-15
+
+
+def test_solution_is_continuous_across_v_low():
+    """Raising the fault susceptance moves |V_m| through V_LOW; the solution has no jump."""
+    delta, Eq_p, X = (_t([v]) for v in (0.8, 1.1, 0.15))
+    P, Q = _t(0.3), _t(0.0)
+    bs = torch.linspace(0.0, 6.0, 2001, dtype=torch.float64)
+    s = network.solve(delta.expand(2001), Eq_p, X, P, Q, bs, Vb=VB, iterations=30, **GEOMETRY)
+    assert float(s.Vm.min()) < network.V_LOW < float(s.Vm.max())
+    assert float(s.Vm.diff().abs().max()) < 2e-3  # a smooth fall, no jump at V_LOW
+    for r in _network_residuals(s, delta.expand(2001), Eq_p, X, 0.3, 0.0, bs.numpy(), Vb=VB,
+                                **GEOMETRY):
+        assert np.abs(r).max() < 1e-12
 
 
 # ---------------------------------------------------------------------------------------------
