@@ -154,8 +154,8 @@ def solve(
     ``f(σ) = σ |n0 + σ n1|² - (d0 + d1 σ + d2 σ²)²``, clipped to ``σ <= 1/V_LOW²``: where the
     bound is reached the farm is a constant admittance and the solution is exact in one step.
     The network equations hold exactly for the final ``σ``; only the farm's power carries the
-    remaining error, which falls quadratically (one iteration from a warm start leaves about
-    1e-10 of the injected power).
+    remaining error, which falls quadratically (after one iteration from a warm start it is of
+    the order of the square of the step, which :attr:`NetworkSolution.residual` reports).
 
     Parameters
     ----------
@@ -174,7 +174,8 @@ def solve(
         Warm start of ``σ`` (e.g. :attr:`NetworkSolution.sigma` of the last evaluation); by
         default ``1 / max(|c|, V_LOW)²`` from the bus voltage without injection.
     iterations : int
-        Newton iterations (quadratic convergence: 1 suffices from a warm start, 3-4 from cold).
+        Newton iterations (quadratic convergence: 1-2 suffice from a warm start, 4-5 from
+        cold).
 
     Returns
     -------
