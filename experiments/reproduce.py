@@ -46,6 +46,8 @@ def _log(msg: str) -> None:
 def run(cfg: StudyConfig, out: Path) -> dict:
     """Run the study with ``cfg`` and write everything under ``out``; returns the summary."""
     t_start = time.perf_counter()
+    # before any output is written: files this run rewrites must not make the tree look dirty
+    revision = report.git_revision(ROOT)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     _log(f"solving operating points at {cfg.wind_speeds} m/s (P = {cfg.P} pu)")
@@ -109,7 +111,7 @@ def run(cfg: StudyConfig, out: Path) -> dict:
         fig.savefig(out / name, dpi=110)
 
     meta = {
-        "git_revision": report.git_revision(ROOT),
+        "git_revision": revision,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "config": cfg.to_dict(), "torch": torch.__version__, "python": platform.python_version(),
         "design_seconds": design.timings, "total_seconds": time.perf_counter() - t_start,
