@@ -17,8 +17,8 @@ a fault shunt or a shunt capacitor, the injected current is ``y V_m`` with a com
 ``y = σ (P - jQ) + j b`` and ``σ = 1/max(|V_m|, V_LOW)²``. For a given ``σ`` the bus equation is
 linear and solved in closed form; :func:`solve` finds ``σ`` by a scalar Newton iteration
 (batched, differentiable and free of data-dependent Python branches, so ``torch.compile`` can
-fuse it, and about 50 tensor operations per evaluation from a warm start, which is what the
-eager simulator's speed rests on).
+fuse it; about 70 tensor operations per evaluation with two warm-started iterations, which is
+what the eager simulator's speed rests on).
 """
 
 from __future__ import annotations
@@ -150,9 +150,10 @@ def solve(
     is linear in ``V_m`` for a given ``σ``, so the bus equation ``V_m = c + L I_inj`` (``c`` the
     bus voltage without injection, ``L`` the real 2x2 map of the salient machine and the line)
     has the closed-form solution ``V_m(σ) = (n0 + σ n1) / (d0 + d1 σ + d2 σ²)``. What remains is
-    the scalar fixed point ``σ |V_m(σ)|² = 1`` (constant power), solved by Newton's method on
-    ``f(σ) = σ |n0 + σ n1|² - (d0 + d1 σ + d2 σ²)²``, clipped to ``σ <= 1/V_LOW²``: where the
-    bound is reached the farm is a constant admittance and the solution is exact in one step.
+    the scalar equation ``g(σ) = σ max(|V_m(σ)|², V_LOW²) - 1 = 0``, solved by Newton's method:
+    above ``V_LOW`` it is the constant-power condition ``σ |V_m|² = 1``, whose slope
+    ``|V_m|² + σ d|V_m|²/dσ`` stays positive while the farm's loop gain is below one; below it
+    ``g`` is linear and one step lands on ``σ = 1/V_LOW²`` (constant admittance) exactly.
     The network equations hold exactly for the final ``σ``; only the farm's power carries the
     remaining error, which falls quadratically (after one iteration from a warm start it is of
     the order of the square of the step, which :attr:`NetworkSolution.residual` reports).
@@ -210,13 +211,19 @@ def solve(
         sigma = sigma_guess
     for i in range(iterations):
         num_d, num_q, det, lin = numerator_and_det(sigma)
+        inv_det = det.reciprocal()
+        inv_det2 = inv_det * inv_det
         n2 = torch.addcmul(num_d * num_d, num_q, num_q)
-        f = torch.addcmul(sigma * n2, det, det, value=-1.0)
-        # f' = |num|² + 2σ num·n1 - 2 det (d1 + 2 d2 σ)
+        m = n2 * inv_det2  # |V_m(σ)|²
+        # dm/dσ / 2 = (num·n1 - |num|² det'/det) / det², with det' = d1 + 2 d2 σ
         dn = torch.addcmul(num_d * nd1, num_q, nq1)
         ddet = torch.addcmul(lin, d2, sigma)
-        fp = torch.add(n2, torch.addcmul(sigma * dn, det, ddet, value=-1.0), alpha=2.0)
-        new = (sigma - f / fp).clamp(0.0, _SIGMA_MAX)
+        half_dm = torch.addcmul(dn, n2 * ddet, inv_det, value=-1.0) * inv_det2
+        # g(σ) = σ max(m, V_LOW²) - 1 and its slope (constant admittance: g linear, exact step)
+        M = m.clamp_min(V_LOW * V_LOW)
+        g = sigma * M - 1.0
+        gp = torch.addcmul(M, (m > V_LOW * V_LOW) * sigma, half_dm, value=2.0)
+        new = (sigma - g / gp).clamp(0.0, _SIGMA_MAX)
         if i == iterations - 1:
             residual = (new - sigma).abs()
         sigma = new

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from powersys import ClosedLoop, StudyCase, network, operating_point
 
@@ -321,3 +323,23 @@ def test_closed_loop_applies_a_fault_without_force_newton():
     assert float(ref["Pe"]) < 0.05  # a bolted fault at bus m: almost no power gets through
     _, aux = loop(op.x0, 0.0, 1.0)
     torch.testing.assert_close(aux["Pe"], ref["Pe"], rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# property: the converged solution satisfies the network equations in every regime
+# ---------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None, database=None)
+@given(delta=st.floats(-0.5, 1.5), Eq_p=st.floats(0.7, 1.4), X=st.floats(0.0, 0.3),
+       P=st.floats(0.0, 0.45), Q=st.floats(-0.15, 0.15),
+       b=st.sampled_from([0.0, -0.2, 2.0, 20.0, 1e3]))
+def test_converged_solution_satisfies_the_equations_in_every_regime(delta, Eq_p, X, P, Q, b):
+    """Constant power (high voltage), constant admittance (a fault pulls |V_m| below V_LOW),
+    shunt capacitors and bolted faults: the KCL, stator and transformer residuals vanish."""
+    args = [_t([v]) for v in (delta, Eq_p, X)]
+    sol = network.solve(*args, _t(P), _t(Q), _t(b), Vb=VB, iterations=12, **GEOMETRY)
+    assert float(sol.residual) < 1e-12
+    for name, r in zip(("stator_d", "stator_q", "transformer", "kcl"),
+                       _network_residuals(sol, *args, P, Q, b, Vb=VB, **GEOMETRY), strict=True):
+        assert np.abs(r).max() < 1e-11, name
