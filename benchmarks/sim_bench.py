@@ -396,6 +396,31 @@ def numba_anchor(sizes, t_end: float, dt: float = 0.005, compile_: bool = False,
     return out
 
 
+# ------------------------------------------------------------------------------------ warm
+WARM_MARK = "WARM_FIRST_CALL_S: "
+
+
+def warm_compile_probe(legacy_farm: bool, t_end: float) -> float:
+    """First ``simulate(compile=True)`` call [s] of a new process on the inductor cache this
+    run has just filled (``TORCHINDUCTOR_CACHE_DIR`` is inherited): what a second session pays."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--warm-probe", "--t-end", str(t_end)]
+    proc = subprocess.run(cmd + (["--legacy-farm"] if legacy_farm else []), capture_output=True,
+                          text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith(WARM_MARK)]
+    if proc.returncode or not line:
+        raise RuntimeError(f"warm-cache probe failed:\n{proc.stdout}\n{proc.stderr}")
+    return float(line[-1][len(WARM_MARK):])
+
+
+def _warm_probe(legacy_farm: bool, t_end: float) -> None:
+    torch.set_num_threads(1)
+    loop, dist = build(legacy_farm=legacy_farm)[4:]
+    t0 = time.perf_counter()
+    with torch.no_grad():
+        ps.simulate(loop, dist, t_end=t_end, dt=0.005, compile=True, warn_diverged=False)
+    print(f"{WARM_MARK}{time.perf_counter() - t0}", flush=True)
+
+
 # ------------------------------------------------------------------------------------ main
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -413,7 +438,12 @@ def main(argv=None) -> dict:
                     "missing)")
     ap.add_argument("--numba-sizes", default="162,1620,16200",
                     help="batch sizes of the numba anchor (multiples of 3)")
+    ap.add_argument("--warm-probe", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--t-end", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.warm_probe:  # the child process of warm_compile_probe
+        _warm_probe(args.legacy_farm, args.t_end)
+        return {}
     fresh_cache = None
     if args.compile and not args.warm_cache:
         fresh_cache = tempfile.mkdtemp(prefix="sim_bench_inductor_")
@@ -466,11 +496,16 @@ def main(argv=None) -> dict:
             ps.simulate(loop, dist, t_end=t_end, dt=0.005, compile=True)
         first = time.perf_counter() - t0
         t_comp, rc = bench_torch(loop, dist, t_end, 0.005, repeats, compile_=True)
+        warm_first = warm_compile_probe(args.legacy_farm, t_end)
         res["torch_compiled"] = {
             "cold_cache": not args.warm_cache, "first_call_s": first, "best_s": t_comp,
             "compile_s": first - t_comp,
-            "max_diff_vs_eager_delta": float((rc.x[..., 0] - r.x[..., 0]).abs().max())}
-        print(f"torch compiled: {t_comp:.2f} s (first call {first:.1f} s)", flush=True)
+            "warm_cache_first_call_s": warm_first, "warm_cache_compile_s": warm_first - t_comp,
+            "steps_per_compiled_call": sys.modules["powersys.simulate"]._COMPILED_CHUNK,
+            "max_diff_vs_eager_delta": float((rc.x[..., 0] - r.x[..., 0]).abs().max()),
+            "diverged_flags_equal_eager": bool(torch.equal(rc.diverged, r.diverged))}
+        print(f"torch compiled: {t_comp:.2f} s (first call {first:.1f} s; in a new process "
+              f"with the cache warm {warm_first:.1f} s)", flush=True)
 
     stable, res["eigen"] = bench_eigen(case, op, ll, 5)
     res["cross_check"] = cross_check(ref_case, ref_op, genes, ll, ref_loop, dist, t_end)
@@ -536,9 +571,12 @@ def print_table(res: dict) -> None:
     ]
     if "torch_compiled" in res:
         tc = res["torch_compiled"]
-        rows.append(("torch RK4 compile=True", f"{tc['best_s']:.2f} s",
-                     f"compile {tc['compile_s']:.0f} s once; |Δδ| vs eager "
-                     f"{tc['max_diff_vs_eager_delta']:.1e}"))
+        rows.append((f"torch RK4 compile=True ({tc['steps_per_compiled_call']} steps per "
+                     "compiled call)", f"{tc['best_s']:.2f} s",
+                     f"compile {tc['compile_s']:.0f} s on a cold cache, "
+                     f"{tc['warm_cache_compile_s']:.1f} s in a new process on the warm one; "
+                     f"|Δδ| vs eager {tc['max_diff_vs_eager_delta']:.1e}, flags equal: "
+                     f"{tc['diverged_flags_equal_eager']}"))
     rows += [
         (f"solve_ivp RK45 loop (NumPy rhs){est}", f"{iv['estimated_162_s']:.2f} s",
          f"{iv['us_per_rhs_call']:.0f} µs/rhs call; {iv['diverged']} lost sync; flags agree "
@@ -582,15 +620,17 @@ def print_table(res: dict) -> None:
     if "numba_anchor" in res:
         comp = "torch_compiled_s" in res["numba_anchor"][0]
         print("\n| numba anchor: systems (legacy farm) | torch eager | "
-              + ("torch compiled | " if comp else "") + "numba @njit (1 thread) | numba compile "
+              + ("torch compiled (cold compile) | " if comp else "")
+              + "numba @njit (1 thread) | numba µs per system-step | numba compile "
               "| torch eager / numba | " + ("torch compiled / numba | " if comp else "")
-              + "max \\|Δδ\\| | flags agree |\n|---|---|---|---|---|---|---|"
+              + "max \\|Δδ\\| | flags agree |\n|---|---|---|---|---|---|---|---|"
               + ("---|---|" if comp else ""))
         for b in res["numba_anchor"]:
             cells = [str(b["systems"]), f"{b['torch_eager_s']:.3f} s"]
             if comp:
-                cells.append(f"{b['torch_compiled_s']:.3f} s")
-            cells += [f"{b['numba_s']:.3f} s", f"{b['numba_compile_s']:.1f} s",
+                cells.append(f"{b['torch_compiled_s']:.3f} s ({b['torch_compile_s']:.0f} s)")
+            cells += [f"{b['numba_s']:.3f} s", f"{b['numba_us_per_system_step']:.2f}",
+                      f"{b['numba_compile_s']:.1f} s",
                       f"{b['ratio_torch_eager_over_numba']:.1f}x"]
             if comp:
                 cells.append(f"{b['ratio_torch_compiled_over_numba']:.1f}x")

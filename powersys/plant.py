@@ -436,6 +436,47 @@ class RightHandSide:
             As :meth:`ClosedLoop.forward`.
         """
         s = x.unbind(-1)
+        z_pss = None if self.pss is None else x[..., self.pss_slice]
+        z_tcsc = None if self.tcsc is None else x[..., self.tcsc_slice]
+        parts, pieces, aux = self._evaluate(s, z_pss, z_tcsc, Pm, fault, dv, sigma_guess)
+        dx = _stack_broadcast(parts)
+        if pieces:
+            pieces.insert(0, dx)
+            try:
+                dx = torch.cat(pieces, dim=-1)
+            except RuntimeError:  # batch shapes differ: broadcast first
+                batch = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
+                dx = torch.cat([p.expand(*batch, p.shape[-1]) for p in pieces], dim=-1)
+        return dx, aux
+
+    def rates(self, s: Sequence[Tensor], Pm: Tensor, fault: Tensor | float | None = None,
+              dv: Tensor | float | None = None,
+              sigma_guess: Tensor | None = None) -> tuple[list[Tensor], dict[str, Tensor]]:
+        """The state equations on unbound states: :meth:`__call__` without the stacking.
+
+        Parameters
+        ----------
+        s : sequence of n_states Tensors, each (...)
+            The states one by one (``x.unbind(-1)``), laid out as ``ClosedLoop.state_names``.
+        Pm, fault, dv, sigma_guess
+            As :meth:`__call__`.
+
+        Returns
+        -------
+        rates : list of n_states Tensors
+            ``dx.unbind(-1)`` of :meth:`__call__` (each broadcastable to the batch shape).
+        aux : dict of Tensor
+            As :meth:`__call__`.
+        """
+        z_pss = None if self.pss is None else torch.stack(s[self.pss_slice], -1)
+        z_tcsc = None if self.tcsc is None else torch.stack(s[self.tcsc_slice], -1)
+        parts, pieces, aux = self._evaluate(s, z_pss, z_tcsc, Pm, fault, dv, sigma_guess)
+        for dz in pieces:
+            parts += dz.unbind(-1)
+        return parts, aux
+
+    def _evaluate(self, s, z_pss, z_tcsc, Pm, fault, dv, sigma_guess):
+        """(plant rates one by one, the controllers' dz (..., n_c), aux)."""
         omega, Eq_p, Efd, X = s[self.i_omega], s[self.i_eq], s[self.i_efd], s[self.i_x]
         sol, farm_rates, farm_pq = self.solve_network(s, fault, dv, sigma_guess)
         Pe = sol.electrical_power()
@@ -447,10 +488,10 @@ class RightHandSide:
         pieces = []
         u_pss = u_tcsc = None
         if self.pss is not None:
-            dz_pss, u_pss = self.pss(x[..., self.pss_slice], signals)
+            dz_pss, u_pss = self.pss(z_pss, signals)
             pieces.append(dz_pss)
         if self.tcsc is not None:
-            dz_tcsc, u_tcsc = self.tcsc(x[..., self.tcsc_slice], signals)
+            dz_tcsc, u_tcsc = self.tcsc(z_tcsc, signals)
             pieces.append(dz_tcsc)
         # T'd0 dE'q/dt = E_fd - E'q - (X_d - X'_d) I_d
         Eq_rate = torch.add(Efd.clamp(*self.Efd_limits) - Eq_p, sol.Id,
@@ -468,14 +509,6 @@ class RightHandSide:
         parts = [rates[n] for n in GENERATOR_STATES]
         if farm_rates is not None:
             parts += farm_rates
-        dx = _stack_broadcast(parts)
-        if pieces:
-            pieces.insert(0, dx)
-            try:
-                dx = torch.cat(pieces, dim=-1)
-            except RuntimeError:  # batch shapes differ: broadcast first
-                batch = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
-                dx = torch.cat([p.expand(*batch, p.shape[-1]) for p in pieces], dim=-1)
         zero = None
         if u_pss is None or u_tcsc is None or farm_pq is None:
             zero = torch.zeros_like(domega)
@@ -487,4 +520,4 @@ class RightHandSide:
                "Q_farm": zero if farm_pq is None else farm_pq[1]}
         if sol.sigma is not None:
             aux["sigma"] = sol.sigma
-        return dx, aux
+        return parts, pieces, aux

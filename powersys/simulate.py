@@ -42,6 +42,13 @@ _TRACES = ("Pe", "Vt", "Vm", "u_pss", "u_tcsc", "domega_dot", "P_farm", "Q_farm"
 #: times ``t_end / dt`` (float rounding of decimal inputs is ~1e-16; anything larger is a
 #: horizon the fixed-step integrator cannot reach).
 _STEP_RTOL = 1e-9
+#: RK4 steps per call of the compiled chunk (``simulate(compile=True)``). A compiled call has a
+#: fixed cost (guards, the wrapper, ~60 buffer allocations per step) next to ~100 us of
+#: arithmetic per step for a GA batch of 162 systems, so steps share calls; but the first
+#: (cold-cache) compilation grows faster than the chunk (measured for the constant-power farm,
+#: 162 systems: 1, 2, 4 steps per call -> 0.185, 0.149, 0.119 s per 2 s simulated and about
+#: 46, 79, 188 s of cold compilation; docs/benchmarks_sim.md). Two is the compromise.
+_COMPILED_CHUNK = 2
 #: Default of :func:`simulate`'s ``max_memory_gb`` [GiB]. A keyword argument rather than a
 #: module constant alone: a caller with a big machine raises it for one call without global
 #: state, and ``None`` turns the check off. 4 GiB is about 7 times the largest run in this
@@ -345,7 +352,14 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     omega_limit : float
         Divergence when ``|ω - 1|`` exceeds this [pu]; finite, positive.
     compile : bool
-        ``torch.compile`` the RK4 step (much faster for long runs after a one-off compile).
+        ``torch.compile`` the time loop: chunks of consecutive RK4 steps (two per call) run as
+        one compiled graph on the unbound states (:meth:`RightHandSide.rates`), with the same
+        results as the eager loop to rounding (tests/test_simulate_compiled.py) and the same
+        divergence flags; steps where the network switches (a fault applied or cleared) and a
+        tail shorter than a chunk run eagerly. About 5-6x faster than eager for a GA batch of
+        162 systems, after a one-off compilation of 1-2 minutes on a cold inductor cache and
+        3-6 s on a warm one (docs/benchmarks_sim.md). Each new batch shape, dtype or set of
+        disturbance kinds compiles anew.
     warn_diverged : bool
         Log a warning when elements diverge (optimisers evaluating random candidates turn it
         off; the flags in the result are always set).
@@ -729,7 +743,6 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         # only the traced signals leave the step (each output of a compiled step costs a buffer)
         return x_next, diverged, t_div, {k: a1[k] for k in _TRACES}, guess_new
 
-    step = torch.compile(advance, dynamic=False) if compile else advance
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)
     t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
     # contiguous: a stride-0 warm start would make torch.compile specialise the first step apart
@@ -740,34 +753,148 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         fault_cpu = fault.reshape(-1, n_steps).cpu()
         switching = [False] + (fault_cpu[:, 1:] != fault_cpu[:, :-1]).any(0).tolist()
     t_next = (torch.arange(1, n_steps + 1, dtype=dtype, device=device) * dt).unsqueeze(-1)
-    xs, auxs = [], []
-    for k in range(n_steps):
-        if k % record_every == 0:
-            xs.append(x)
-        x, diverged, t_div, a1, guess_new = step(
-            x, diverged, t_div, t_next[k], pm[..., k], fault_at(k), dv_at(2 * k),
-            dv_at(2 * k + 1), dv_at(2 * k + 2), None if switching[k] else guess)
+    records = _Records(record_every)
+    chunk = _COMPILED_CHUNK if compile else 1
+
+    compiled = None
+    if compile:
+        compiled = torch.compile(
+            _unbound_chunk(rhs, chunk, dt, lo, hi, x_ref, limit, newton, batch),
+            dynamic=False, fullgraph=True)
+    k = 0
+    while k < n_steps:
+        whole = compiled is not None and k + chunk <= n_steps and not any(
+            switching[k:k + chunk])
+        if whole:
+            x, diverged, t_div, xs_c, auxs_c, guess_new = compiled(
+                x, diverged, t_div, t_next[k:k + chunk], pm[..., k:k + chunk],
+                None if fault is None else fault[..., k:k + chunk],
+                None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess)
+            records.add_chunk(k, torch.stack(xs_c, dim=-1), auxs_c)
+            k += chunk
+        else:  # one eager step (a switching step, or the tail of a compiled run)
+            x_before = x
+            x, diverged, t_div, a1, guess_new = advance(
+                x, diverged, t_div, t_next[k], pm[..., k], fault_at(k), dv_at(2 * k),
+                dv_at(2 * k + 1), dv_at(2 * k + 2), None if switching[k] else guess)
+            records.add_step(k, x_before, a1, batch)
+            k += 1
         if guess is not None:
             guess = guess_new
-        if k % record_every == 0:
-            auxs.append(a1)
     # the last record, at t_end (record_every divides n_steps): its signals with the last
     # step's P_m and fault; t below has the same n_steps / record_every + 1 samples
     _, a_end = rhs(x, pm[..., -1], fault_at(n_steps - 1), dv_at(2 * n_steps), guess)
-    xs.append(x)
-    auxs.append(a_end)
+    records.add_step(n_steps, x, a_end, batch)
     n_div = int(diverged.sum())
     if n_div and warn_diverged:
         logger.warning("simulate: %d of %d batch elements lost synchronism or diverged",
                        n_div, diverged.numel())
     t = torch.arange(0, n_steps + 1, record_every, dtype=dtype, device=device) * dt
+    xs, traces = records.stacked()
+    return SimulationResult(t=t, x=xs, state_names=system.state_names, diverged=diverged,
+                            t_diverged=t_div, wind_out_of_range=out_of_range, **traces)
 
-    def trace(key):
-        return torch.stack([torch.broadcast_to(a[key], batch) for a in auxs], dim=-1)
 
-    return SimulationResult(t=t, x=torch.stack(xs, dim=-2), state_names=system.state_names,
-                            diverged=diverged, t_diverged=t_div, wind_out_of_range=out_of_range,
-                            **{k: trace(k) for k in _TRACES})
+def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Tensor,
+                   limit: Tensor, newton: bool, batch):
+    """``chunk`` RK4 steps of ``advance`` written on the unbound states, for ``torch.compile``.
+
+    The same arithmetic as the eager step, but every state is its own tensor from the chunk's
+    start to its end (:meth:`RightHandSide.rates`): without the per-stage stack and unbind of
+    the state vector the compiler fuses the stages into a few loops instead of materialising
+    a concatenated buffer (and its aliases) per stage.
+
+    Returns a function ``(x, diverged, t_div, t_c (chunk, 1), pm_c (..., chunk), fault_c,
+    dv_c (..., 2 chunk + 1), guess) -> (x, diverged, t_div, states before each step (a tuple of
+    n_states tensors (chunk, ...)), signals {name: (chunk, ...)}, guess)``.
+    """
+    n = lo.shape[0]
+    bounds = [(None if math.isinf(a) else a, None if math.isinf(b) else b)
+              for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
+    limits = limit.tolist()
+    refs = x_ref.unbind(-1)
+
+    def rk4(s, pm_k, fault_k, dv0, dv1, dv2, guess):
+        def stage(base, k, h):
+            return [torch.add(b, r, alpha=h) for b, r in zip(base, k, strict=True)]
+
+        k1, a1 = rhs.rates(s, pm_k, fault_k, dv0, guess)
+        k2, a2 = rhs.rates(stage(s, k1, 0.5 * dt), pm_k, fault_k, dv1, a1.get("sigma"))
+        k3, a3 = rhs.rates(stage(s, k2, 0.5 * dt), pm_k, fault_k, dv1, a2.get("sigma"))
+        k4, a4 = rhs.rates(stage(s, k3, dt), pm_k, fault_k, dv2, a3.get("sigma"))
+        s_new = []
+        for i in range(n):
+            v = torch.add(s[i], torch.add(k1[i] + k4[i], k2[i] + k3[i], alpha=2.0),
+                          alpha=dt / 6.0)
+            low, high = bounds[i]
+            s_new.append(v if low is None and high is None else v.clamp(low, high))
+        residual = None
+        if newton:
+            residual = torch.maximum(torch.maximum(a1["residual"], a2["residual"]),
+                                     torch.maximum(a3["residual"], a4["residual"]))
+        return s_new, a1, a4.get("sigma"), residual
+
+    def run(x, diverged, t_div, t_c, pm_c, fault_c, dv_c, guess):
+        s = x.unbind(-1)
+        history, signals = [], []
+        for j in range(chunk):
+            history.append(s)
+            s_new, a1, guess_new, residual = rk4(
+                s, pm_c[..., j], None if fault_c is None else fault_c[..., j],
+                *((None,) * 3 if dv_c is None else (dv_c[..., 2 * j], dv_c[..., 2 * j + 1],
+                                                    dv_c[..., 2 * j + 2])), guess)
+            ok = None
+            for i in range(n):
+                ok_i = (s_new[i] - refs[i]).abs() <= limits[i]  # NaN compares False
+                ok = ok_i if ok is None else ok & ok_i
+            if residual is not None:
+                ok = ok & (residual < _NETWORK_TOL)
+            bad = ~ok
+            t_div = torch.where(bad & ~diverged, t_c[j], t_div)
+            diverged = diverged | bad
+            s = tuple(torch.where(diverged, a, b) for a, b in zip(s, s_new, strict=True))
+            if guess is not None:
+                guess_new = torch.where(diverged, guess, guess_new)
+            guess = guess_new
+            signals.append(a1)
+        states = tuple(torch.stack([torch.broadcast_to(h[i], batch) for h in history])
+                       for i in range(n))
+        traces = {key: torch.stack([torch.broadcast_to(a[key], batch) for a in signals])
+                  for key in _TRACES}
+        return torch.stack(s, dim=-1), diverged, t_div, states, traces, guess
+
+    return run
+
+
+class _Records:
+    """The states and signals kept on the record grid (every ``record_every``-th step), from
+    single steps and from compiled chunks of steps alike."""
+
+    def __init__(self, record_every: int) -> None:
+        self.every = record_every
+        self.xs: list[Tensor] = []  # each (m, ..., n_states)
+        self.aux: dict[str, list[Tensor]] = {key: [] for key in _TRACES}  # each (m, ...)
+
+    def add_step(self, k: int, x: Tensor, aux: Mapping[str, Tensor], batch) -> None:
+        """The state before step ``k`` and the signals of its first stage (if ``k`` is on the
+        record grid)."""
+        if k % self.every == 0:
+            self.xs.append(x.unsqueeze(0))
+            for key in _TRACES:
+                self.aux[key].append(torch.broadcast_to(aux[key], batch).unsqueeze(0))
+
+    def add_chunk(self, k0: int, xs: Tensor, aux: Mapping[str, Tensor]) -> None:
+        """Steps ``k0, k0 + 1, ...`` stacked on the leading axis of ``xs`` and ``aux``."""
+        start = -k0 % self.every
+        if start < xs.shape[0]:
+            self.xs.append(xs[start::self.every])
+            for key in _TRACES:
+                self.aux[key].append(aux[key][start::self.every])
+
+    def stacked(self) -> tuple[Tensor, dict[str, Tensor]]:
+        """``x`` (..., n_rec, n_states) and the signals (..., n_rec)."""
+        xs = torch.cat(self.xs).movedim(0, -2)
+        return xs, {key: torch.cat(parts).movedim(0, -1) for key, parts in self.aux.items()}
 
 
 def _wind_out_of_range(system: ClosedLoop, dv: Tensor | None, warn: bool) -> Tensor | None:
