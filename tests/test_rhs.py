@@ -167,3 +167,34 @@ def test_parallel_prepare_sums_its_parts():
     _, y_an = an(z[:, :0], sig)
     torch.testing.assert_close(dz, dz_ll, rtol=0, atol=0)
     torch.testing.assert_close(y, (y_ll + y_an).clamp(-0.1, 0.1), rtol=0, atol=1e-16)
+
+
+@pytest.mark.parametrize("farm", ["none", "legacy", "grid", "scig"])
+def test_rates_on_unbound_states_equal_the_stacked_call(farm):
+    """RightHandSide.rates (what the compiled simulator integrates) is the stacked call
+    unbound, for every farm model, both controller slots, a fault and a wind change, with
+    batch shapes that differ between the operating points (3,) and the controllers (2, 1)."""
+    from powersys import SCIGFarm, WindFarm
+
+    case = {"none": CASE.without_wind(), "legacy": StudyCase(wind=WindFarm(grid_side=False)),
+            "grid": CASE, "scig": StudyCase(wind=SCIGFarm())}[farm]
+    if farm == "none":
+        op = operating_point(case, P=torch.tensor([0.6, 0.8, 0.9]), Vt=1.0)
+    else:
+        op = operating_point(case, P=0.8, Vt=1.0, wind_speed=torch.tensor([9.0, 12.0, 15.0]))
+    loop = ClosedLoop(op, pss=LeadLag(K=torch.tensor([[2.0], [6.0]])),
+                      tcsc=LeadLag(K=torch.tensor([[5.0], [-3.0]]), T1=0.2))
+    x = _perturbed(loop).expand(2, 3, -1)
+    fault = torch.tensor([0.0, 1.0, 0.0], dtype=F64)
+    dv = torch.tensor([0.5, -1.0, 0.0], dtype=F64)
+    for kwargs in ({}, {"fault": fault}) + (({"dv": dv},) if farm != "none" else ()):
+        rhs = loop.right_hand_side(newton=True if "fault" in kwargs else None,
+                                   wind_varies="dv" in kwargs)
+        dx, aux = rhs(x, loop.Pm, **kwargs)
+        rates, aux_r = rhs.rates(x.unbind(-1), loop.Pm, **kwargs)
+        assert len(rates) == loop.n_states
+        stacked = torch.stack(torch.broadcast_tensors(*rates), dim=-1)
+        torch.testing.assert_close(stacked, dx, rtol=0, atol=0)
+        assert aux_r.keys() == aux.keys()
+        for key in aux:
+            torch.testing.assert_close(aux_r[key], aux[key], rtol=0, atol=0)
