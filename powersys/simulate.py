@@ -15,6 +15,7 @@ with NaN, and the caller decides what to do with it.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import numbers
@@ -761,16 +762,20 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         compiled = torch.compile(
             _unbound_chunk(rhs, chunk, dt, lo, hi, x_ref, limit, newton, batch),
             dynamic=False, fullgraph=True)
-    k = 0
+    k, checked = 0, False
     while k < n_steps:
         whole = compiled is not None and k + chunk <= n_steps and not any(
             switching[k:k + chunk])
         if whole:
-            x, diverged, t_div, xs_c, auxs_c, guess_new = compiled(
-                x, diverged, t_div, t_next[k:k + chunk], pm[..., k:k + chunk],
-                None if fault is None else fault[..., k:k + chunk],
-                None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess)
-            records.add_chunk(k, torch.stack(xs_c, dim=-1), auxs_c)
+            # after the first call (full guards: it compiles or picks this run's graph), the
+            # calls of this loop only differ in tensor values and storage offsets
+            with _guards_checked_once(first=not checked):
+                x, diverged, t_div, xs_c, auxs_c, guess_new = compiled(
+                    x, diverged, t_div, t_next[k:k + chunk], pm[..., k:k + chunk],
+                    None if fault is None else fault[..., k:k + chunk],
+                    None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess)
+            checked = True
+            records.add_chunk(k, xs_c, auxs_c)
             k += chunk
         else:  # one eager step (a switching step, or the tail of a compiled run)
             x_before = x
@@ -866,13 +871,27 @@ def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Te
     return run
 
 
+def _guards_checked_once(first: bool):
+    """No context for the first call of a compiled chunk in a run; for the later ones,
+    ``torch.compiler.set_stance(skip_guard_eval_unsafe=True)`` (only the guards that tell the
+    cached graphs apart run). Safe here because the first call ran every guard and the later
+    calls pass the same closure and tensors of the same shapes, strides and dtypes; skipped
+    where the caller has set a stance of its own."""
+    stance = getattr(torch._dynamo.eval_frame, "_stance", None)
+    if first or stance is None or stance.stance != "default" or stance.skip_guard_eval_unsafe:
+        return contextlib.nullcontext()
+    return torch.compiler.set_stance("default", skip_guard_eval_unsafe=True)
+
+
 class _Records:
     """The states and signals kept on the record grid (every ``record_every``-th step), from
-    single steps and from compiled chunks of steps alike."""
+    single steps (the state vector) and from compiled chunks of steps (the states one by one)
+    alike; assembled once at the end, so that a chunk costs no stack of its own."""
 
     def __init__(self, record_every: int) -> None:
         self.every = record_every
-        self.xs: list[Tensor] = []  # each (m, ..., n_states)
+        # each a state vector block (m, ..., n_states) or a tuple of n_states blocks (m, ...)
+        self.xs: list[Tensor | tuple[Tensor, ...]] = []
         self.aux: dict[str, list[Tensor]] = {key: [] for key in _TRACES}  # each (m, ...)
 
     def add_step(self, k: int, x: Tensor, aux: Mapping[str, Tensor], batch) -> None:
@@ -883,18 +902,24 @@ class _Records:
             for key in _TRACES:
                 self.aux[key].append(torch.broadcast_to(aux[key], batch).unsqueeze(0))
 
-    def add_chunk(self, k0: int, xs: Tensor, aux: Mapping[str, Tensor]) -> None:
-        """Steps ``k0, k0 + 1, ...`` stacked on the leading axis of ``xs`` and ``aux``."""
+    def add_chunk(self, k0: int, states: tuple[Tensor, ...], aux: Mapping[str, Tensor]) -> None:
+        """Steps ``k0, k0 + 1, ...`` stacked on the leading axis of each state and signal."""
         start = -k0 % self.every
-        if start < xs.shape[0]:
-            self.xs.append(xs[start::self.every])
+        if start < states[0].shape[0]:
+            self.xs.append(tuple(v[start::self.every] for v in states))
             for key in _TRACES:
                 self.aux[key].append(aux[key][start::self.every])
 
     def stacked(self) -> tuple[Tensor, dict[str, Tensor]]:
         """``x`` (..., n_rec, n_states) and the signals (..., n_rec)."""
-        xs = torch.cat(self.xs).movedim(0, -2)
-        return xs, {key: torch.cat(parts).movedim(0, -1) for key, parts in self.aux.items()}
+        if all(isinstance(block, Tensor) for block in self.xs):
+            xs = torch.cat(self.xs)
+        else:  # state by state: one cat per state over the blocks, then one stack
+            n = next(len(b) for b in self.xs if isinstance(b, tuple))
+            columns = [b.unbind(-1) if isinstance(b, Tensor) else b for b in self.xs]
+            xs = torch.stack([torch.cat([c[i] for c in columns]) for i in range(n)], dim=-1)
+        return xs.movedim(0, -2), {key: torch.cat(parts).movedim(0, -1)
+                                   for key, parts in self.aux.items()}
 
 
 def _wind_out_of_range(system: ClosedLoop, dv: Tensor | None, warn: bool) -> Tensor | None:
