@@ -357,10 +357,11 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         one compiled graph on the unbound states (:meth:`RightHandSide.rates`), with the same
         results as the eager loop to rounding (tests/test_simulate_compiled.py) and the same
         divergence flags; steps where the network switches (a fault applied or cleared) and a
-        tail shorter than a chunk run eagerly. About 5-6x faster than eager for a GA batch of
+        tail shorter than a chunk run eagerly. About 7x faster than eager for a GA batch of
         162 systems, after a one-off compilation of 1-2 minutes on a cold inductor cache and
-        3-6 s on a warm one (docs/benchmarks_sim.md). Each new batch shape, dtype or set of
-        disturbance kinds compiles anew.
+        about 6 s on a warm one (docs/benchmarks_sim.md). Each new batch shape, dtype or set of
+        disturbance kinds compiles anew; with autograd the backward is compiled too (equal
+        gradients, but a cold compile of several minutes: refine eagerly).
     warn_diverged : bool
         Log a warning when elements diverge (optimisers evaluating random candidates turn it
         off; the flags in the result are always set).
