@@ -730,8 +730,8 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         return x_new, a1, a4.get("sigma"), residual
 
     def advance(x, diverged, t_div, t_next, pm_k, fault_k, dv0, dv1, dv2, guess):
-        """One RK4 step plus the per-element divergence flags and freezing (no host sync, so
-        the whole step compiles into one graph)."""
+        """One eager RK4 step plus the per-element divergence flags and freezing (no host
+        sync; ``_unbound_chunk`` is the same step on the unbound states, for compiling)."""
         x_new, a1, guess_new, residual = rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess)
         ok = ((x_new - x_ref).abs() <= limit).all(-1)  # NaN compares False
         if residual is not None:
@@ -742,7 +742,7 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         x_next = torch.where(diverged.unsqueeze(-1), x, x_new)
         if guess is not None:
             guess_new = torch.where(diverged, guess, guess_new)
-        # only the traced signals leave the step (each output of a compiled step costs a buffer)
+        # only the traced signals leave the step
         return x_next, diverged, t_div, {k: a1[k] for k in _TRACES}, guess_new
 
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)

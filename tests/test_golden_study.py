@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "results" / "summary.json"
@@ -59,9 +60,16 @@ def test_headline_flattening_sees_every_row():
 @pytest.mark.slow
 def test_a_fresh_study_reproduces_the_committed_headline_numbers(tmp_path):
     from experiments.config import StudyConfig
-    from experiments.reproduce import run
+    from experiments.reproduce import DEFAULT_THREADS, run
 
-    run(StudyConfig(), tmp_path / "results", jobs=2)
+    # as the README command runs it: DEFAULT_THREADS torch threads per process (the worker
+    # inherits the count), not the test process's default
+    threads = torch.get_num_threads()
+    torch.set_num_threads(DEFAULT_THREADS)
+    try:
+        run(StudyConfig(), tmp_path / "results", jobs=2)
+    finally:
+        torch.set_num_threads(threads)
     fresh = headline(json.loads((tmp_path / "results" / "summary.json").read_text()))
     committed = headline(json.loads(COMMITTED.read_text()))
     assert fresh.keys() == committed.keys()

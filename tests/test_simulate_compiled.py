@@ -4,9 +4,9 @@ divergence flags on every path of the compiled loop.
 The compiled loop runs chunks of several RK4 steps per call and falls back to single eager
 steps where a chunk would contain a network switching step (a fault applied or cleared) and for
 the tail of a run that is not a whole number of chunks; records are taken every
-``record_every`` steps across chunk boundaries. One compilation (a few tens of seconds on a cold
-inductor cache) serves every check in this module: the batch, dtype and disturbance set are the
-same in each call.
+``record_every`` steps across chunk boundaries. One compilation (about two minutes on a cold
+inductor cache on a 2-core machine, seconds on a warm one) serves every check in this module:
+the batch, dtype and disturbance set are the same in each call.
 """
 
 from __future__ import annotations
