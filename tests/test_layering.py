@@ -5,6 +5,8 @@ import pathlib
 import subprocess
 import sys
 
+from _import_graph import find_cycle
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -64,34 +66,11 @@ def _torchanfis_import_graph() -> dict[str, set[str]]:
     return graph
 
 
-def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """One import cycle ``[a, b, ..., a]`` of ``graph``, or None."""
-    state: dict[str, int] = {}  # 1: on the current path, 2: done
-    path: list[str] = []
-
-    def visit(node: str) -> list[str] | None:
-        state[node] = 1
-        path.append(node)
-        for nxt in sorted(graph[node]):
-            if state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
-            if nxt not in state and (found := visit(nxt)) is not None:
-                return found
-        path.pop()
-        state[node] = 2
-        return None
-
-    for start in sorted(graph):
-        if start not in state and (found := visit(start)) is not None:
-            return found
-    return None
-
-
 def test_torchanfis_modules_form_no_import_cycle():
     graph = _torchanfis_import_graph()
     # the scan sees the imports it must see (so that an empty graph cannot pass)
     assert "torchanfis.model" in graph["torchanfis.io"]
     assert "torchanfis._checks" in graph["torchanfis.rules"]  # `from . import _checks`
     assert "torchanfis" not in graph["torchanfis.rules"]
-    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-    assert _find_cycle(graph) is None, " -> ".join(_find_cycle(graph))
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))

@@ -5,6 +5,7 @@ import ast
 import pathlib
 
 import pytest
+from _import_graph import find_cycle
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "powersys"
@@ -55,39 +56,16 @@ def test_plant_and_parameters_import_no_controller_or_analysis():
     assert graph["plant"] & (ABOVE_CONTROLLERS | {"controllers"}) == set()
 
 
-def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """One import cycle of ``graph`` as a path, or None (depth-first search)."""
-    state: dict[str, int] = {}
-    stack: list[str] = []
-
-    def visit(node: str) -> list[str] | None:
-        state[node] = 1
-        stack.append(node)
-        for dep in sorted(graph[node]):
-            if state.get(dep) == 1:
-                return stack[stack.index(dep):] + [dep]
-            if dep not in state and (found := visit(dep)):
-                return found
-        stack.pop()
-        state[node] = 2
-        return None
-
-    for node in sorted(graph):
-        if node not in state and (found := visit(node)):
-            return found
-    return None
-
-
 @pytest.mark.parametrize("graph, expected", [
     ({"a": {"b"}, "b": {"c"}, "c": {"a"}}, ["a", "b", "c", "a"]),
     ({"a": {"b"}, "b": set()}, None),
 ])
 def test_cycle_finder(graph, expected):
-    assert _cycle(graph) == expected
+    assert find_cycle(graph) == expected
 
 
 def test_no_import_cycle_in_powersys():
-    assert _cycle(_graph()) is None
+    assert find_cycle(_graph()) is None
 
 
 #: the layers of docs/index.md ("Architecture"): a module imports only its own and earlier ones
