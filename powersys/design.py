@@ -80,14 +80,10 @@ def phase_compensation_cpss(op: OperatingPoint, *, zeta_target: float = 0.15, Tw
     ValueError
         A batched ``op``, an out-of-range argument, or a phase lag two stages cannot compensate.
     """
-    zeta_target = real_number(zeta_target, "zeta_target")
-    if not 0.0 < zeta_target < 1.0:
-        raise ValueError(f"zeta_target must lie in (0, 1), got {zeta_target!r}")
-    Tw, T2, T4 = (real_number(v, n) for n, v in (("Tw", Tw), ("T2", T2), ("T4", T4)))
-    for name, value in (("Tw", Tw), ("T2", T2), ("T4", T4)):
-        if not (math.isfinite(value) and value >= MIN_TIME_CONSTANT):
-            raise ValueError(f"time constant {name} must be finite and >= "
-                             f"{MIN_TIME_CONSTANT:g} s, got {value!r}")
+    zeta_target = real_in_range(zeta_target, "zeta_target", 0.0, 1.0, low_open=True,
+                                high_open=True)
+    Tw, T2, T4 = (real_in_range(v, n, MIN_TIME_CONSTANT)
+                  for n, v in (("Tw", Tw), ("T2", T2), ("T4", T4)))
     _check_limits(limits)
     if not isinstance(op, OperatingPoint):
         raise TypeError(f"op must be a powersys.OperatingPoint, got {type(op).__name__}")

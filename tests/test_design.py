@@ -8,7 +8,12 @@ import pytest
 import torch
 
 from powersys import CPSS, StudyCase, linearize, operating_point
-from powersys.design import gain_for_damping, lqr_gains, max_worst_case_damping_gain
+from powersys.design import (
+    gain_for_damping,
+    lqr_gains,
+    max_worst_case_damping_gain,
+    phase_compensation_cpss,
+)
 from powersys.linear import LinearModel, close_loop
 from powersys.modal import min_damping, modal_analysis
 
@@ -93,3 +98,15 @@ def test_gain_searches_check_their_arguments(plant):
         gain_for_damping(plant, unit, 0.2, 10.0, slot="exciter")
     with pytest.raises(ValueError, match="K_max must be finite and > 0"):
         max_worst_case_damping_gain(plant, lambda K: unit, K_max=-1.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"zeta_target": 1.0}, r"zeta_target must be in \(0, 1\)"),
+    ({"zeta_target": math.nan}, r"zeta_target must be in \(0, 1\)"),
+    ({"Tw": 0.0}, "Tw must be finite and >= 0.0001"),
+    ({"T4": math.inf}, "T4 must be finite and >= 0.0001"),
+])
+def test_phase_compensation_checks_its_arguments(kwargs, message):
+    """Checked before any linearisation (the operating point is never looked at)."""
+    with pytest.raises(ValueError, match=message):
+        phase_compensation_cpss(None, **kwargs)
