@@ -18,39 +18,50 @@ it when first run) nor matplotlib (the plotting helpers import it when called).
 from torchanfis import __version__ as __version__
 
 from . import (
+    cases,
     costs,
     design,
     ga,
+    grid,
     kundur,
+    loadflow,
+    machines,
     metrics,
     modal,
     objectives,
     scig,
     stability,
+    system,
     tracking,
     training,
+    transient,
     tuning,
     wind,
+    ybus,
 )
 from .controllers import CPSS, ANFISController, LeadLag, LinearFeedback, Parallel
 from .equilibrium import OperatingPoint, operating_point
+from .grid import GridModel, power_flow
 from .linear import (
     LinearModel,
     close_loop,
     heffron_phillips,
     heffron_phillips_autograd,
     linearize,
+    linearize_system,
 )
 from .modal import ModalResult, label_modes, modal_analysis, plot_s_plane
 from .params import TCSC, Exciter, Generator, Network, SCIGFarm, StudyCase, WindFarm
 from .plant import ClosedLoop, Signals
 from .simulate import Disturbance, SimulationResult, simulate, standard_disturbances
+from .system import System
 from .stability import (
     CCTResult,
     PostDisturbanceEquilibrium,
     critical_clearing_time,
     post_disturbance_equilibrium,
 )
+from .transient import simulate_system
 from .tracking import (
     ModeTrack,
     SwingMode,
@@ -73,4 +84,7 @@ __all__ = [
     "plot_s_plane", "post_disturbance_equilibrium", "residue_angle", "residues", "scig",
     "simulate", "stability", "standard_disturbances", "track_modes", "track_swing_mode",
     "tracking", "training", "tuning", "wind",
+    # the network-general layer (docs/network.md)
+    "System", "GridModel", "cases", "grid", "linearize_system", "loadflow", "machines",
+    "power_flow", "simulate_system", "system", "transient", "ybus",
 ]

@@ -18,11 +18,12 @@ import torch
 from torch import Tensor
 
 from .equilibrium import OperatingPoint
+from .grid import GridOperatingPoint
 from .params import StudyCase
 from .plant import ClosedLoop, Signals, check_controller
 
-__all__ = ["LinearModel", "linearize", "jacobian", "controller_block", "close_loop",
-           "heffron_phillips", "heffron_phillips_autograd"]
+__all__ = ["LinearModel", "linearize", "linearize_system", "jacobian", "controller_block",
+           "close_loop", "heffron_phillips", "heffron_phillips_autograd"]
 
 INPUT_NAMES = ("u_pss", "u_tcsc")
 OUTPUT_NAMES = ("domega", "domega_dot")
@@ -150,6 +151,63 @@ def linearize(case: StudyCase | None, op: OperatingPoint, pss=None, tcsc=None, *
     C[..., 1, :] = A[..., index["omega"], :]
     D = torch.zeros(*A.shape[:-2], 2, 2, dtype=dtype, device=A.device)
     return LinearModel(A=A, B=B, C=C, D=D, state_names=loop.state_names, x0=x0)
+
+
+def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> LinearModel:
+    """Linearise a multi-machine system (:class:`powersys.grid.GridModel`) at its equilibrium.
+
+    The Jacobian of the state equations by reverse-mode autograd, with the network solved to
+    convergence inside (the implicit-function derivative of the bus voltages, see
+    :meth:`powersys.grid.GridModel.solve_network`), batched over the operating points.
+
+    Parameters
+    ----------
+    op : GridOperatingPoint
+        From :meth:`powersys.grid.GridModel.operating_point`.
+    create_graph : bool
+        Keep the graph for gradients of ``A`` w.r.t. what ``op`` depends on.
+
+    Returns
+    -------
+    LinearModel
+        ``A`` (..., n, n) with ``state_names`` the model's; inputs ``"<gen>.u_exc"`` (each
+        exciter's stabilising input, where a PSS adds its output) and ``"<gen>.torque"`` (each
+        machine's mechanical torque [pu, machine base]); outputs the machine speeds
+        ``"<gen>.omega"``.
+
+    Examples
+    --------
+    >>> from powersys.cases import two_area
+    >>> from powersys.grid import GridModel
+    >>> lin = linearize_system(GridModel(two_area()).operating_point())
+    >>> lin.A.shape, lin.input_names[0], lin.output_names[0]
+    (torch.Size([24, 24]), 'G1.torque', 'G1.omega')
+    """
+    if not isinstance(op, GridOperatingPoint):
+        raise TypeError(f"op must be a powersys.grid.GridOperatingPoint (from "
+                        f"GridModel.operating_point()), got {type(op).__name__}")
+    model = op.model
+    n, n_exc, n_gen = model.n_states, len(model.exciter_names), model.n_gen
+    x0 = op.x0.detach()
+    batch = x0.shape[:-1]
+    z0 = torch.cat((x0, x0.new_zeros(*batch, n_exc + n_gen)), -1)
+
+    def rhs(z):
+        dx, _ = model.rates(z[..., :n], op, v_guess=op.V0, u_exc=z[..., n:n + n_exc],
+                            torque_offset=z[..., n + n_exc:])
+        return dx
+
+    J = jacobian(rhs, z0, create_graph=create_graph)
+    A, B = J[..., :n], J[..., n:]
+    omega = model.indices([f"{g}.omega" for g in model.generator_names])
+    C = x0.new_zeros(*batch, n_gen, n)
+    C[..., torch.arange(n_gen), omega] = 1.0
+    D = x0.new_zeros(*batch, n_gen, n_exc + n_gen)
+    inputs = (tuple(f"{g}.u_exc" for g in model.exciter_names)
+              + tuple(f"{g}.torque" for g in model.generator_names))
+    return LinearModel(A=A, B=B, C=C, D=D, state_names=model.state_names, x0=x0,
+                       input_names=inputs,
+                       output_names=tuple(f"{g}.omega" for g in model.generator_names))
 
 
 def controller_block(ctrl, dtype: torch.dtype = torch.float64

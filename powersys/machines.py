@@ -1,0 +1,361 @@
+"""Vectorised device models of a multi-machine system: synchronous machines and exciters.
+
+Each model is a *group*: all devices of one type in a system, evaluated in one batched call
+(the parameters are tensors over the group's devices, the states ``(..., n_devices)`` tensors),
+ANDES's way of organising device models. A group is registered by the parameter class it
+implements (:data:`MACHINE_GROUPS`, :data:`EXCITER_GROUPS`), so a new model is one class and
+one registration; :class:`powersys.grid.GridModel` finds the group of each device there.
+
+Machines (docs/network.md section 3) all present the same stator interface to the network: an
+EMF ``(E_d, E_q)`` behind the 2x2 impedance ``[[R_a, -X_q''], [X_d'', R_a]]`` in the machine's
+dq frame (``v_d = E_d + X_q'' I_q - R_a I_d``, ``v_q = E_q - X_d'' I_d - R_a I_q``), with the
+q axis at the rotor angle ``δ`` in the network's common frame. Everything is per unit on the
+machine's own base; the grid converts currents to the system base.
+
+Exciters take the terminal-voltage magnitude, a stabilising input ``u`` (a PSS's output) and
+the machine's field current ``X_ad I_fd`` and give the field voltage ``E_fd``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import fields
+from typing import ClassVar
+
+import torch
+from torch import Tensor
+
+from .system import EXST1, GENROU, SEXS, ClassicalMachine, OneAxisMachine, StaticExciter
+
+__all__ = ["MachineGroup", "ClassicalGroup", "OneAxisGroup", "GENROUGroup", "ExciterGroup",
+           "StaticExciterGroup", "SEXSGroup", "EXST1Group", "MACHINE_GROUPS", "EXCITER_GROUPS",
+           "limited_rate"]
+
+
+def limited_rate(x: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards."""
+    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
+    return torch.where(x <= low, rate.clamp_min(0.0), rate)
+
+
+class _Group:
+    """The parameters of a group's devices as tensors ``(n_devices,)``, by field name."""
+
+    param_class: ClassVar[type]
+    #: the per-device state names, in the order of the state vector
+    state_kinds: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, names: Sequence[str], params: Sequence, *, dtype: torch.dtype,
+                 device: torch.device | str | None = None) -> None:
+        self.names = tuple(names)
+        self.params = tuple(params)
+        for f in fields(self.param_class):
+            values = [getattr(p, f.name) for p in params]
+            if all(isinstance(v, float) for v in values):
+                setattr(self, f.name, torch.tensor(values, dtype=dtype, device=device))
+
+    @property
+    def n(self) -> int:
+        """Number of devices in the group."""
+        return len(self.names)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """``"<device>.<state>"`` for every state of the group, kind-major."""
+        return tuple(f"{d}.{k}" for k in self.state_kinds for d in self.names)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states of the whole group."""
+        return len(self.state_kinds) * self.n
+
+
+# --------------------------------------------------------------------------------- machines
+class MachineGroup(_Group):
+    """Common part of the machine models: the rotor and the stator interface.
+
+    Subclasses give ``state_kinds`` (always starting with ``delta``, ``omega``), the stator's
+    ``Xd_s``/``Xq_s`` (the reactances behind the EMF), :meth:`emf`, :meth:`init_electrical` and
+    :meth:`electrical_rates`.
+    """
+
+    has_field: ClassVar[bool] = True
+
+    @property
+    def M(self) -> Tensor:
+        """``2 H`` [s] per device."""
+        return 2.0 * self.H
+
+    def impedance(self) -> tuple[Tensor, Tensor, Tensor]:
+        """``(R_a, X_d_s, X_q_s)`` of the stator, each (n,)."""
+        return self.Ra, self.Xd_s, self.Xq_s
+
+    def init(self, V: Tensor, current: Tensor) -> tuple[dict[str, Tensor], Tensor, Tensor]:
+        """Equilibrium for the terminal voltage and output current (complex, machine base).
+
+        Parameters
+        ----------
+        V, current : Tensor, complex, shape (..., n)
+            Terminal voltage [pu] and the current the machine delivers [pu, machine base], in
+            the network's common frame.
+
+        Returns
+        -------
+        states : dict of Tensor, each (..., n)
+            By state kind.
+        E_fd : Tensor, shape (..., n)
+            The field voltage that holds it (zeros for a classical machine).
+        torque : Tensor, shape (..., n)
+            The mechanical torque that holds it [pu].
+        """
+        Ra = self.Ra
+        E_Q = V + (Ra + 1j * self.Xq_ref()) * current
+        delta = torch.angle(E_Q)
+        rot = torch.exp(-1j * delta)
+        v, i = V * rot, current * rot  # q axis real, d axis along -imag: x_d = -Im, x_q = Re
+        vd, vq, Id, Iq = -v.imag, v.real, -i.imag, i.real
+        states, E_fd = self.init_electrical(vd, vq, Id, Iq)
+        torque = vd * Id + vq * Iq + Ra * (Id * Id + Iq * Iq)
+        states = {"delta": delta, "omega": torch.ones_like(delta), **states}
+        return states, E_fd, torque
+
+    def Xq_ref(self) -> Tensor:  # noqa: N802
+        """The reactance that locates the q axis at equilibrium (``X_q``; ``X'_d`` classical)."""
+        return self.Xq
+
+    def rotor_rates(self, s: dict[str, Tensor], torque_m: Tensor, torque_e: Tensor,
+                    omega_b: float) -> dict[str, Tensor]:
+        """``dδ/dt = ω_b (ω - 1)``, ``2H dω/dt = T_m - T_e - D (ω - 1)``."""
+        domega = s["omega"] - 1.0
+        return {"delta": domega * omega_b,
+                "omega": (torque_m - torque_e - self.D * domega) / self.M}
+
+
+class ClassicalGroup(MachineGroup):
+    """Constant EMF ``E'`` behind ``R_a + j X'_d``; the EMF is an operating-point constant."""
+
+    param_class = ClassicalMachine
+    state_kinds = ("delta", "omega")
+    has_field = False
+
+    @property
+    def Xd_s(self) -> Tensor:  # noqa: N802
+        return self.Xd_p
+
+    @property
+    def Xq_s(self) -> Tensor:  # noqa: N802
+        return self.Xd_p
+
+    def Xq_ref(self) -> Tensor:  # noqa: N802
+        return self.Xd_p
+
+    def init_electrical(self, vd, vq, Id, Iq):
+        E_q = vq + self.Ra * Iq + self.Xd_p * Id
+        return {}, E_q  # for a classical machine the "field" output is its constant EMF
+
+    def emf(self, s: dict[str, Tensor], E_fd: Tensor) -> tuple[Tensor, Tensor]:
+        """``(E_d, E_q) = (0, E')`` (``E_fd`` carries the constant ``E'``)."""
+        return torch.zeros_like(E_fd), E_fd
+
+    def electrical_rates(self, s, Id, Iq, E_fd):
+        return {}
+
+
+class OneAxisGroup(MachineGroup):
+    """The one-axis model: ``T'_d0 dE'_q/dt = E_fd - E'_q - (X_d - X'_d) I_d``."""
+
+    param_class = OneAxisMachine
+    state_kinds = ("delta", "omega", "Eq_p")
+
+    @property
+    def Xd_s(self) -> Tensor:  # noqa: N802
+        return self.Xd_p
+
+    @property
+    def Xq_s(self) -> Tensor:  # noqa: N802
+        return self.Xq
+
+    def init_electrical(self, vd, vq, Id, Iq):
+        Eq_p = vq + self.Ra * Iq + self.Xd_p * Id
+        return {"Eq_p": Eq_p}, Eq_p + (self.Xd - self.Xd_p) * Id
+
+    def emf(self, s, E_fd):
+        return torch.zeros_like(s["Eq_p"]), s["Eq_p"]
+
+    def electrical_rates(self, s, Id, Iq, E_fd):
+        """``dE'_q/dt`` with the field current ``X_ad I_fd = E'_q + (X_d - X'_d) I_d``."""
+        xad_ifd = s["Eq_p"] + (self.Xd - self.Xd_p) * Id
+        return {"Eq_p": (E_fd - xad_ifd) / self.Td0_p}
+
+
+class GENROUGroup(MachineGroup):
+    """GENROU (PSS/E, ANDES) without saturation, ``X''_d = X''_q`` (docs/network.md §3).
+
+    States ``E'_q, E'_d, ψ_kd, ψ_kq`` (ANDES's ``e1q, e1d, e2d, e2q``), with
+    ``ψ''_d = γ_d1 E'_q + (1 - γ_d1) ψ_kd`` and ``ψ''_q = γ_q1 E'_d + (1 - γ_q1) ψ_kq`` behind
+    ``X''``:
+
+    * ``T'_d0 dE'_q/dt = E_fd - X_ad I_fd``, ``X_ad I_fd = E'_q + (X_d - X'_d)(γ_d1 I_d -
+      γ_d2 ψ_kd + γ_d2 E'_q)``;
+    * ``T'_q0 dE'_d/dt = -(E'_d + (X_q - X'_q)(γ_q2 E'_d - γ_q2 ψ_kq - γ_q1 I_q))``;
+    * ``T''_d0 dψ_kd/dt = E'_q - ψ_kd - (X'_d - X_l) I_d``;
+    * ``T''_q0 dψ_kq/dt = E'_d - ψ_kq + (X'_q - X_l) I_q``;
+
+    with ``γ_d1 = (X''_d - X_l)/(X'_d - X_l)``, ``γ_d2 = (X'_d - X''_d)/(X'_d - X_l)^2`` and
+    likewise for q. The stator EMF is ``(E_d, E_q) = (ψ''_q, ψ''_d)``.
+    """
+
+    param_class = GENROU
+    state_kinds = ("delta", "omega", "Eq_p", "Ed_p", "psi_kd", "psi_kq")
+
+    def __init__(self, names, params, *, dtype, device=None) -> None:
+        if any(p.saturation not in (None, (0.0, 0.0)) for p in params):
+            raise NotImplementedError(
+                "GENROU saturation is not implemented yet: give saturation=None "
+                f"(devices {[n for n, p in zip(names, params, strict=True) if p.saturation]})")
+        super().__init__(names, params, dtype=dtype, device=device)
+        self.gd1 = (self.Xd_pp - self.Xl) / (self.Xd_p - self.Xl)
+        self.gq1 = (self.Xq_pp - self.Xl) / (self.Xq_p - self.Xl)
+        self.gd2 = (self.Xd_p - self.Xd_pp) / (self.Xd_p - self.Xl) ** 2
+        self.gq2 = (self.Xq_p - self.Xq_pp) / (self.Xq_p - self.Xl) ** 2
+
+    @property
+    def Xd_s(self) -> Tensor:  # noqa: N802
+        return self.Xd_pp
+
+    @property
+    def Xq_s(self) -> Tensor:  # noqa: N802
+        return self.Xq_pp
+
+    def init_electrical(self, vd, vq, Id, Iq):
+        psi_d = vq + self.Ra * Iq + self.Xd_pp * Id  # ψ''_d
+        E_fd = psi_d + (self.Xd - self.Xd_pp) * Id
+        states = {"Eq_p": psi_d + (self.Xd_p - self.Xd_pp) * Id,
+                  "Ed_p": (self.Xq - self.Xq_p) * Iq,
+                  "psi_kd": psi_d + (self.Xl - self.Xd_pp) * Id,
+                  "psi_kq": (self.Xq - self.Xl) * Iq}
+        return states, E_fd
+
+    def emf(self, s, E_fd):
+        psi_d = self.gd1 * s["Eq_p"] + (1.0 - self.gd1) * s["psi_kd"]
+        psi_q = self.gq1 * s["Ed_p"] + (1.0 - self.gq1) * s["psi_kq"]
+        return psi_q, psi_d
+
+    def electrical_rates(self, s, Id, Iq, E_fd):
+        e1q, e1d, e2d, e2q = s["Eq_p"], s["Ed_p"], s["psi_kd"], s["psi_kq"]
+        xad_ifd = e1q + (self.Xd - self.Xd_p) * (self.gd1 * Id - self.gd2 * e2d + self.gd2 * e1q)
+        xaq_i1q = e1d + (self.Xq - self.Xq_p) * (self.gq2 * e1d - self.gq2 * e2q - self.gq1 * Iq)
+        rates = {"Eq_p": (E_fd - xad_ifd) / self.Td0_p,
+                 "Ed_p": -xaq_i1q / self.Tq0_p,
+                 "psi_kd": (e1q - e2d - (self.Xd_p - self.Xl) * Id) / self.Td0_pp,
+                 "psi_kq": (e1d - e2q + (self.Xq_p - self.Xl) * Iq) / self.Tq0_pp}
+        return rates
+
+
+#: machine parameter class -> its group
+MACHINE_GROUPS: dict[type, type[MachineGroup]] = {
+    ClassicalMachine: ClassicalGroup, OneAxisMachine: OneAxisGroup, GENROU: GENROUGroup}
+
+
+# --------------------------------------------------------------------------------- exciters
+class ExciterGroup(_Group):
+    """Common part of the exciter models: :meth:`init`, :meth:`output` and :meth:`rates`."""
+
+    def init(self, Vt: Tensor, E_fd: Tensor) -> tuple[dict[str, Tensor], Tensor]:
+        """States and the voltage reference for the equilibrium ``(V_t, E_fd)``, each (..., n)."""
+        raise NotImplementedError
+
+    def output(self, s: dict[str, Tensor]) -> Tensor:
+        """The field voltage ``E_fd`` (..., n) at the states (a function of the states only)."""
+        raise NotImplementedError
+
+    def rates(self, s: dict[str, Tensor], Vt: Tensor, Vref: Tensor,
+              u: Tensor | None) -> dict[str, Tensor]:
+        """State rates, each (..., n), for the terminal voltage ``V_t`` and the stabilising
+        input ``u`` (None: none)."""
+        raise NotImplementedError
+
+
+class StaticExciterGroup(ExciterGroup):
+    """``T_A dE_fd/dt = K_A (V_ref - V_t + u) - E_fd``, non-windup limits on ``E_fd``."""
+
+    param_class = StaticExciter
+    state_kinds = ("Efd",)
+
+    def init(self, Vt, E_fd):
+        return {"Efd": E_fd}, Vt + E_fd / self.KA
+
+    def output(self, s):
+        return torch.minimum(torch.maximum(s["Efd"], self.Efd_min), self.Efd_max)
+
+    def rates(self, s, Vt, Vref, u):
+        err = Vref - Vt if u is None else Vref - Vt + u
+        rate = (self.KA * err - s["Efd"]) / self.TA
+        return {"Efd": limited_rate(s["Efd"], rate, self.Efd_min, self.Efd_max)}
+
+
+def _lead_lag(u: Tensor, x: Tensor, T1: Tensor, T2: Tensor) -> tuple[Tensor, Tensor]:
+    """``(1 + s T1)/(1 + s T2)``: ``T2 dx/dt = u - x``, ``y = T1/T2 (u - x) + x``."""
+    return (u - x) / T2, T1 / T2 * (u - x) + x
+
+
+class SEXSGroup(ExciterGroup):
+    """SEXS: lead-lag ``(1 + s T_A)/(1 + s T_B)`` (``T_A = TA_TB T_B``) of ``V_ref - V_t + u``,
+    then ``K/(1 + s T_E)`` with non-windup limits ``[E_min, E_max]`` (ANDES's SEXS)."""
+
+    param_class = SEXS
+    state_kinds = ("x_ll", "Efd")
+
+    def init(self, Vt, E_fd):
+        y_ll = E_fd / self.K
+        return {"x_ll": y_ll, "Efd": E_fd}, Vt + y_ll
+
+    def output(self, s):
+        return torch.minimum(torch.maximum(s["Efd"], self.E_min), self.E_max)
+
+    def rates(self, s, Vt, Vref, u):
+        err = Vref - Vt if u is None else Vref - Vt + u
+        dx, y_ll = _lead_lag(err, s["x_ll"], self.TA_TB * self.TB, self.TB)
+        rate = (self.K * y_ll - s["Efd"]) / self.TE
+        return {"x_ll": dx, "Efd": limited_rate(s["Efd"], rate, self.E_min, self.E_max)}
+
+
+class EXST1Group(ExciterGroup):
+    """EXST1 / IEEE ST1A as ANDES implements it (states ``v_m`` transducer, ``x_ll`` lead-lag,
+    ``v_r`` regulator, ``x_f`` rate feedback): ``T_R dv_m/dt = V_t - v_m``; ``v_i = V_ref - v_m
+    - y_f + u`` clipped to ``[VI_min, VI_max]``; lead-lag ``(1 + s T_C)/(1 + s T_B)``;
+    ``T_A dv_r/dt = K_A y_ll - v_r``; ``E_fd = v_r`` clipped to ``[VR_min - K_C X_ad I_fd,
+    VR_max - K_C X_ad I_fd]`` (a windup limit, as in ANDES); ``y_f = K_F/T_F (v_r - x_f)``,
+    ``T_F dx_f/dt = v_r - x_f``. The field-current term needs ``K_C = 0`` for now."""
+
+    param_class = EXST1
+    state_kinds = ("v_m", "x_ll", "v_r", "x_f")
+
+    def __init__(self, names, params, *, dtype, device=None) -> None:
+        if any(p.KC != 0.0 for p in params):
+            raise NotImplementedError(
+                "EXST1 with K_C != 0 (the field-current reduction of the ceiling) is not "
+                f"implemented yet: devices {[n for n, p in zip(names, params, strict=True) if p.KC]}")
+        super().__init__(names, params, dtype=dtype, device=device)
+
+    def init(self, Vt, E_fd):
+        y_ll = E_fd / self.KA
+        states = {"v_m": Vt, "x_ll": y_ll, "v_r": E_fd, "x_f": E_fd}
+        return states, Vt + y_ll
+
+    def output(self, s):
+        return torch.minimum(torch.maximum(s["v_r"], self.VR_min), self.VR_max)
+
+    def rates(self, s, Vt, Vref, u):
+        y_f = self.KF / self.TF * (s["v_r"] - s["x_f"])
+        vi = Vref - s["v_m"] - y_f if u is None else Vref - s["v_m"] - y_f + u
+        vi = torch.minimum(torch.maximum(vi, self.VI_min), self.VI_max)
+        dx_ll, y_ll = _lead_lag(vi, s["x_ll"], self.TC, self.TB)
+        return {"v_m": (Vt - s["v_m"]) / self.TR, "x_ll": dx_ll,
+                "v_r": (self.KA * y_ll - s["v_r"]) / self.TA,
+                "x_f": (s["v_r"] - s["x_f"]) / self.TF}
+
+
+#: exciter parameter class -> its group
+EXCITER_GROUPS: dict[type, type[ExciterGroup]] = {
+    StaticExciter: StaticExciterGroup, SEXS: SEXSGroup, EXST1: EXST1Group}

@@ -1,0 +1,686 @@
+"""A power system of any size as plain, validated dataclasses (docs/network.md section 1).
+
+A :class:`System` lists buses, branches (π lines and transformers with off-nominal taps, each
+with its own ``in_service`` flag, so parallel circuits can be tripped one by one), shunts,
+voltage-dependent (ZIP) loads, generators with their machine model and exciter, and infinite
+buses (fixed-voltage slacks). It is data only: :func:`powersys.loadflow.solve_system` solves its
+power flow and :class:`powersys.grid.GridModel` builds its dynamics.
+
+Units: the network data (branches, shunts, loads, generator set points ``P``, ``Q_min``,
+``Q_max``) are per unit on the system base ``base_mva``; each machine's data (``H``, ``D``,
+reactances, time constants) are per unit on its own rating ``Generator.S_rated_mva``, as
+machine data sheets and the textbooks give them. Voltages are per unit of the bus's base
+voltage ``Bus.base_kv``; angles in the description are degrees.
+
+Every element validates itself on construction with the validators of :mod:`powersys.params`
+(non-finite, non-positive reactances and time constants, inverted limit pairs are refused
+naming the element and field), and :class:`System` validates the whole: unique names, every
+device on an existing bus, at least one slack, no bus cut off from every slack, no negative
+reactance. :meth:`System.to_dict` / :meth:`System.from_dict` (and :meth:`System.to_json` /
+:meth:`System.from_json`) round-trip a system through plain JSON-able dicts.
+
+Examples
+--------
+>>> from powersys.cases import two_area
+>>> sys = two_area()
+>>> len(sys.buses), len(sys.generators)
+(11, 4)
+>>> System.from_dict(sys.to_dict()) == sys
+True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+from .params import (
+    ParameterTypeError,
+    _require_nonnegative,
+    _require_positive,
+    _Validated,
+    finite_real,
+    real_in_range,
+)
+
+__all__ = [
+    "Bus", "Line", "Transformer", "Shunt", "Load", "InfiniteBus",
+    "ClassicalMachine", "OneAxisMachine", "GENROU", "MACHINE_MODELS",
+    "StaticExciter", "SEXS", "EXST1", "EXCITER_MODELS",
+    "Generator", "System", "SystemError_",
+]
+
+#: Generator control modes in the power flow.
+CONTROL_MODES = ("PV", "PQ", "slack")
+
+
+class SystemError_(ValueError):  # noqa: N801 - "SystemError" is a Python builtin
+    """A system description that is inconsistent as a whole (a device on a missing bus, no
+    slack, an islanded bus, duplicate names); the message names the element."""
+
+
+def _name(value: Any, label: str) -> str:
+    if not isinstance(value, str) or not value or value != value.strip():
+        raise ParameterTypeError(f"{label} must be a non-empty str without surrounding spaces, "
+                                 f"got {value!r}")
+    return value
+
+
+# ---------------------------------------------------------------------------------- network
+@dataclass(frozen=True)
+class Bus(_Validated):
+    """A bus: its name, base voltage [kV] and the area it belongs to."""
+
+    name: str
+    base_kv: float = 230.0  #: base (nominal) voltage [kV]
+    area: int = 1  #: area number (for mode classification and area-interchange reports)
+
+    def _validate(self) -> None:
+        _name(self.name, "Bus.name")
+        _require_positive(self, "base_kv")
+        if isinstance(self.area, bool) or not isinstance(self.area, int):
+            raise ParameterTypeError(f"Bus {self.name!r}: area must be an int, got {self.area!r}")
+
+
+@dataclass(frozen=True)
+class Line(_Validated):
+    """A π line between two buses (system base): series ``r + j x``, total charging ``b``."""
+
+    name: str
+    from_bus: str
+    to_bus: str
+    r: float = 0.0  #: series resistance [pu]
+    x: float = 0.01  #: series reactance [pu], > 0
+    b: float = 0.0  #: total shunt charging susceptance [pu] (half at each end)
+    in_service: bool = True  #: False: the circuit is open (tripped)
+
+    def _validate(self) -> None:
+        _check_branch(self)
+        _require_nonnegative(self, "b")
+
+
+@dataclass(frozen=True)
+class Transformer(_Validated):
+    """A two-winding transformer (system base): series ``r + j x`` behind an ideal transformer
+    of ratio ``tap : 1`` and phase shift ``shift_deg`` on the ``from_bus`` side."""
+
+    name: str
+    from_bus: str
+    to_bus: str
+    r: float = 0.0  #: series resistance [pu]
+    x: float = 0.1  #: leakage reactance [pu], > 0
+    tap: float = 1.0  #: off-nominal ratio on the from side [pu]
+    shift_deg: float = 0.0  #: phase shift [deg]
+    in_service: bool = True
+
+    def _validate(self) -> None:
+        _check_branch(self)
+        _require_positive(self, "tap")
+
+
+def _check_branch(branch: Line | Transformer) -> None:
+    kind = type(branch).__name__
+    _name(branch.name, f"{kind}.name")
+    for end in ("from_bus", "to_bus"):
+        _name(getattr(branch, end), f"{kind} {branch.name!r}: {end}")
+    if branch.from_bus == branch.to_bus:
+        raise ValueError(f"{kind} {branch.name!r} connects bus {branch.from_bus!r} to itself")
+    _require_nonnegative(branch, "r")
+    if not branch.x > 0:
+        raise ValueError(f"{kind} {branch.name!r}: x must be a positive reactance [pu], got "
+                         f"{branch.x!r} (a series capacitor is a TCSC device, not a negative x)")
+
+
+@dataclass(frozen=True)
+class Shunt(_Validated):
+    """A fixed shunt admittance ``g + j b`` at a bus [pu at 1 pu voltage]; ``b > 0`` is a
+    capacitor (it supplies ``b V^2`` of reactive power)."""
+
+    name: str
+    bus: str
+    g: float = 0.0
+    b: float = 0.0
+
+    def _validate(self) -> None:
+        _name(self.name, "Shunt.name")
+        _name(self.bus, f"Shunt {self.name!r}: bus")
+
+
+def _mix(value: Any, label: str) -> tuple[float, float, float]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 3:
+        raise ParameterTypeError(f"{label} must be three fractions (z, i, p), got {value!r}")
+    out = []
+    for k, part in zip("zip", value, strict=True):
+        out.append(real_in_range(part, f"{label}[{k}]", 0.0, 1.0))
+    if not math.isclose(sum(out), 1.0, rel_tol=0.0, abs_tol=1e-12):
+        raise ValueError(f"{label} must sum to 1 (constant impedance + current + power), got "
+                         f"{tuple(out)}")
+    return tuple(out)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Load(_Validated):
+    """A voltage-dependent (ZIP) load consuming ``P + j Q`` at its power-flow voltage ``V0``.
+
+    In the dynamics each part follows its law referenced to ``V0`` (as PSS/E and ANDES convert
+    loads after the power flow): the constant-impedance share ``z`` of ``P`` consumes
+    ``P z (V/V0)^2``, the constant-current share ``i`` consumes ``P i (V/V0)``, the constant-power
+    share ``p`` consumes ``P p`` (likewise ``Q`` with ``q_mix``). Below ``V_low`` the current and
+    power shares turn into constant impedances (their current then falls with the voltage), the
+    usual low-voltage switch (PSS/E's PQBRAK) that keeps a fault solution well defined. The power
+    flow treats the load as constant power ``P + j Q``.
+    """
+
+    name: str
+    bus: str
+    P: float = 0.0  #: active power consumed at V0 [pu, system base]
+    Q: float = 0.0  #: reactive power consumed at V0 [pu, system base]
+    p_mix: tuple[float, float, float] = (0.0, 0.0, 1.0)  #: (z, i, p) shares of P
+    q_mix: tuple[float, float, float] = (0.0, 0.0, 1.0)  #: (z, i, p) shares of Q
+    V_low: float = 0.7  #: voltage below which the i and p shares become impedances [pu]
+
+    def _validate(self) -> None:
+        _name(self.name, "Load.name")
+        _name(self.bus, f"Load {self.name!r}: bus")
+        object.__setattr__(self, "p_mix", _mix(self.p_mix, f"Load {self.name!r}: p_mix"))
+        object.__setattr__(self, "q_mix", _mix(self.q_mix, f"Load {self.name!r}: q_mix"))
+        if not 0.0 < self.V_low < 1.0:
+            raise ValueError(f"Load {self.name!r}: V_low must lie in (0, 1) pu, got "
+                             f"{self.V_low!r}")
+
+
+@dataclass(frozen=True)
+class InfiniteBus(_Validated):
+    """A bus held at ``V∠angle_deg`` in the power flow and in the dynamics (an ideal source)."""
+
+    name: str
+    bus: str
+    V: float = 1.0  #: voltage magnitude [pu]
+    angle_deg: float = 0.0  #: voltage angle [deg]
+
+    def _validate(self) -> None:
+        _name(self.name, "InfiniteBus.name")
+        _name(self.bus, f"InfiniteBus {self.name!r}: bus")
+        _require_positive(self, "V")
+
+
+# ---------------------------------------------------------------------------------- machines
+@dataclass(frozen=True)
+class ClassicalMachine(_Validated):
+    """Constant voltage behind the transient reactance (Kundur 1994 §5.1; machine base)."""
+
+    model: ClassVar[str] = "classical"
+    H: float = 3.5  #: inertia constant [s]
+    D: float = 0.0  #: damping [pu torque / pu speed]
+    Xd_p: float = 0.3  #: transient reactance [pu]
+    Ra: float = 0.0  #: armature resistance [pu]
+
+    def _validate(self) -> None:
+        _require_positive(self, "H", "Xd_p")
+        _require_nonnegative(self, "D", "Ra")
+
+
+@dataclass(frozen=True)
+class OneAxisMachine(_Validated):
+    """The one-axis (flux-decay) model of the SMIB study (Sauer & Pai 1998 §6.1; machine base).
+
+    Stator: ``v_d = X_q I_q - R_a I_d``, ``v_q = E'_q - X'_d I_d - R_a I_q``; field:
+    ``T'_d0 dE'_q/dt = E_fd - E'_q - (X_d - X'_d) I_d``.
+    """
+
+    model: ClassVar[str] = "one_axis"
+    H: float = 3.5
+    D: float = 0.0
+    Xd: float = 1.81
+    Xq: float = 1.76
+    Xd_p: float = 0.3
+    Td0_p: float = 8.0
+    Ra: float = 0.0
+
+    def _validate(self) -> None:
+        _require_positive(self, "H", "Xd", "Xq", "Xd_p", "Td0_p")
+        _require_nonnegative(self, "D", "Ra")
+        if not self.Xd_p < self.Xd:
+            raise ValueError(f"OneAxisMachine: Xd_p ({self.Xd_p}) must be below Xd ({self.Xd})")
+
+
+@dataclass(frozen=True)
+class GENROU(_Validated):
+    """The round-rotor model GENROU as PSS/E and ANDES define it (machine base).
+
+    Four electrical states ``E'_q, E'_d, ψ_kd, ψ_kq`` besides the rotor's; subtransient
+    saliency is neglected (``X''_d = X''_q``, as PSS/E requires); stator transients and the
+    speed in the stator voltages are neglected. Saturation: ``saturation=(S(1.0), S(1.2))`` gives
+    the quadratic curve of PSS/E on the air-gap flux; ``None`` (the default) switches it off.
+    Equations: docs/network.md section 3.
+    """
+
+    model: ClassVar[str] = "genrou"
+    H: float = 6.5
+    D: float = 0.0
+    Ra: float = 0.0
+    Xl: float = 0.2  #: leakage reactance [pu]
+    Xd: float = 1.8
+    Xq: float = 1.7
+    Xd_p: float = 0.3
+    Xq_p: float = 0.55
+    Xd_pp: float = 0.25
+    Xq_pp: float = 0.25
+    Td0_p: float = 8.0
+    Tq0_p: float = 0.4
+    Td0_pp: float = 0.03
+    Tq0_pp: float = 0.05
+    saturation: tuple[float, float] | None = None  #: (S(1.0), S(1.2)) or None
+
+    def _validate(self) -> None:
+        _require_positive(self, "H", "Xd", "Xq", "Xd_p", "Xq_p", "Xd_pp", "Xq_pp", "Td0_p",
+                          "Tq0_p", "Td0_pp", "Tq0_pp")
+        _require_nonnegative(self, "D", "Ra", "Xl")
+        if not math.isclose(self.Xd_pp, self.Xq_pp, rel_tol=0.0, abs_tol=1e-12):
+            raise ValueError(f"GENROU: Xd_pp ({self.Xd_pp}) must equal Xq_pp ({self.Xq_pp}) "
+                             "(GENROU neglects subtransient saliency)")
+        order = (self.Xl < self.Xd_pp <= self.Xd_p < self.Xd
+                 and self.Xl < self.Xq_pp <= self.Xq_p <= self.Xq)
+        if not order:
+            raise ValueError(
+                "GENROU reactances must satisfy Xl < Xd_pp <= Xd_p < Xd and Xl < Xq_pp <= Xq_p <= "
+                f"Xq, got Xl={self.Xl}, Xd_pp={self.Xd_pp}, Xd_p={self.Xd_p}, Xd={self.Xd}, "
+                f"Xq_pp={self.Xq_pp}, Xq_p={self.Xq_p}, Xq={self.Xq}")
+        if self.saturation is not None:
+            if isinstance(self.saturation, (str, bytes)) or len(self.saturation) != 2:
+                raise ParameterTypeError(f"GENROU.saturation must be (S(1.0), S(1.2)) or None, "
+                                         f"got {self.saturation!r}")
+            s10 = real_in_range(self.saturation[0], "GENROU.saturation[0]", 0.0, 1.0)
+            s12 = real_in_range(self.saturation[1], "GENROU.saturation[1]", 0.0, 2.0)
+            if not (s10 == s12 == 0.0 or 0.0 < s10 < s12):
+                raise ValueError(f"GENROU.saturation must satisfy 0 < S(1.0) < S(1.2), got "
+                                 f"{(s10, s12)}")
+            object.__setattr__(self, "saturation", (s10, s12))
+
+
+MACHINE_MODELS: dict[str, type] = {cls.model: cls for cls in
+                                   (ClassicalMachine, OneAxisMachine, GENROU)}
+
+
+# ---------------------------------------------------------------------------------- exciters
+@dataclass(frozen=True)
+class StaticExciter(_Validated):
+    """The SMIB study's static exciter (Kundur Fig. 12.13): ``T_A dE_fd/dt = K_A (V_ref - V_t +
+    u) - E_fd`` with non-windup ceiling limits."""
+
+    model: ClassVar[str] = "static"
+    KA: float = 200.0
+    TA: float = 0.02
+    Efd_min: float = -6.0
+    Efd_max: float = 6.0
+
+    def _validate(self) -> None:
+        _require_positive(self, "KA", "TA")
+        _check_order(self, "Efd_min", "Efd_max")
+
+
+@dataclass(frozen=True)
+class SEXS(_Validated):
+    """The simplified excitation system SEXS (PSS/E, ANDES): lead-lag ``(1 + s T_A)/(1 + s T_B)``
+    with ``T_A = TA_TB T_B``, then ``K/(1 + s T_E)`` with windup output limits. With
+    ``TA_TB = 1`` it is the static exciter of the study with a windup limit."""
+
+    model: ClassVar[str] = "sexs"
+    TA_TB: float = 1.0
+    TB: float = 1.0
+    K: float = 200.0
+    TE: float = 0.02
+    E_min: float = -6.0
+    E_max: float = 6.0
+
+    def _validate(self) -> None:
+        _require_positive(self, "TA_TB", "TB", "K", "TE")
+        _check_order(self, "E_min", "E_max")
+
+
+@dataclass(frozen=True)
+class EXST1(_Validated):
+    """IEEE ST1A / PSS/E EXST1 (as ANDES implements it): transducer lag ``T_R``, input limits,
+    lead-lag ``(1 + s T_C)/(1 + s T_B)``, regulator ``K_A/(1 + s T_A)``, output limits reduced by
+    ``K_C X_ad I_fd`` and rate feedback ``s K_F/(1 + s T_F)``. With ``T_B = T_C``, ``K_F = 0`` it
+    is Kundur's "thyristor exciter with high transient gain" (Example 12.6)."""
+
+    model: ClassVar[str] = "exst1"
+    TR: float = 0.01
+    KA: float = 200.0
+    TA: float = 0.02
+    TB: float = 1.0
+    TC: float = 1.0
+    VI_min: float = -99.0
+    VI_max: float = 99.0
+    VR_min: float = -99.0
+    VR_max: float = 99.0
+    KC: float = 0.0
+    KF: float = 0.0
+    TF: float = 1.0
+
+    def _validate(self) -> None:
+        _require_positive(self, "TR", "KA", "TA", "TB", "TF")
+        _require_nonnegative(self, "TC", "KC", "KF")
+        _check_order(self, "VI_min", "VI_max")
+        _check_order(self, "VR_min", "VR_max")
+
+
+def _check_order(obj: Any, low: str, high: str) -> None:
+    lo, hi = getattr(obj, low), getattr(obj, high)
+    if not lo < hi:
+        raise ValueError(f"{type(obj).__name__}: {low} ({lo!r}) must be below {high} ({hi!r})")
+
+
+EXCITER_MODELS: dict[str, type] = {cls.model: cls for cls in (StaticExciter, SEXS, EXST1)}
+
+
+# ---------------------------------------------------------------------------------- generator
+@dataclass(frozen=True)
+class Generator(_Validated):
+    """A synchronous generator at a bus: power-flow role, machine model and exciter.
+
+    ``control``: ``"PV"`` (``P`` and ``V`` held; ``Q`` within ``[Q_min, Q_max]`` when given,
+    else unlimited), ``"PQ"`` (``P`` and ``Q`` held) or ``"slack"`` (``V∠angle_deg`` held).
+    ``exciter=None`` holds the field voltage at its initial value.
+    """
+
+    name: str
+    bus: str
+    machine: ClassicalMachine | OneAxisMachine | GENROU = field(default_factory=GENROU)
+    exciter: StaticExciter | SEXS | EXST1 | None = None
+    S_rated_mva: float = 100.0  #: the machine's rating (the base of its data) [MVA]
+    P: float = 0.0  #: active power set point [pu, system base] (ignored for the slack)
+    V: float = 1.0  #: terminal-voltage set point [pu] (PV, slack)
+    Q: float = 0.0  #: reactive power [pu, system base] (PQ control only)
+    control: str = field(default="PV", metadata={"choices": CONTROL_MODES})
+    angle_deg: float = 0.0  #: voltage angle of a slack generator [deg]
+    Q_min: float | None = None  #: reactive limits of a PV generator [pu, system base]
+    Q_max: float | None = None  #: (None: unlimited on that side)
+
+    def _validate(self) -> None:
+        _name(self.name, "Generator.name")
+        _name(self.bus, f"Generator {self.name!r}: bus")
+        _require_positive(self, "S_rated_mva", "V")
+        if not isinstance(self.machine, tuple(MACHINE_MODELS.values())):
+            raise ParameterTypeError(f"Generator {self.name!r}: machine must be one of "
+                                     f"{sorted(MACHINE_MODELS)}, got {self.machine!r}")
+        if self.exciter is not None and not isinstance(self.exciter,
+                                                       tuple(EXCITER_MODELS.values())):
+            raise ParameterTypeError(f"Generator {self.name!r}: exciter must be None or one of "
+                                     f"{sorted(EXCITER_MODELS)}, got {self.exciter!r}")
+        if isinstance(self.machine, ClassicalMachine) and self.exciter is not None:
+            raise ValueError(f"Generator {self.name!r}: a classical machine has no field "
+                             "winding, so it takes no exciter")
+        for name in ("Q_min", "Q_max"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, finite_real(value, f"Generator.{name}"))
+        if self.Q_min is not None and self.Q_max is not None and not self.Q_min < self.Q_max:
+            raise ValueError(f"Generator {self.name!r}: Q_min ({self.Q_min}) must be below "
+                             f"Q_max ({self.Q_max})")
+
+
+# ---------------------------------------------------------------------------------- system
+@dataclass(frozen=True)
+class System:
+    """A power system: the elements above, by name, on a common base.
+
+    Parameters
+    ----------
+    name : str
+    buses, lines, transformers, shunts, loads, generators, infinite_buses : tuples
+        The elements; every element name is unique within its kind, and every device names an
+        existing bus.
+    base_mva : float
+        The system base [MVA].
+    f0 : float
+        The nominal frequency [Hz].
+
+    Raises
+    ------
+    SystemError_
+        (a ``ValueError``) for duplicate names, a device on a missing bus, no slack (neither a
+        slack generator nor an infinite bus), a bus without a path to a slack (an island),
+        two slacks or sources on one bus.
+    """
+
+    name: str
+    buses: tuple[Bus, ...]
+    lines: tuple[Line, ...] = ()
+    transformers: tuple[Transformer, ...] = ()
+    shunts: tuple[Shunt, ...] = ()
+    loads: tuple[Load, ...] = ()
+    generators: tuple[Generator, ...] = ()
+    infinite_buses: tuple[InfiniteBus, ...] = ()
+    base_mva: float = 100.0
+    f0: float = 60.0
+
+    _KINDS: ClassVar[dict[str, type]] = {
+        "buses": Bus, "lines": Line, "transformers": Transformer, "shunts": Shunt,
+        "loads": Load, "generators": Generator, "infinite_buses": InfiniteBus,
+    }
+
+    def __post_init__(self) -> None:
+        _name(self.name, "System.name")
+        for kind, cls in self._KINDS.items():
+            items = getattr(self, kind)
+            if isinstance(items, (str, bytes, Mapping)) or not isinstance(items, Sequence):
+                raise ParameterTypeError(f"System.{kind} must be a sequence of {cls.__name__}, "
+                                         f"got {type(items).__name__}")
+            items = tuple(items)
+            for item in items:
+                if not isinstance(item, cls):
+                    raise ParameterTypeError(f"System.{kind} must hold {cls.__name__} objects, "
+                                             f"got {item!r}")
+            names = [item.name for item in items]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise SystemError_(f"System {self.name!r}: duplicate {kind} names {dup}")
+            object.__setattr__(self, kind, items)
+        for attr in ("base_mva", "f0"):
+            object.__setattr__(self, attr, real_in_range(getattr(self, attr), f"System.{attr}",
+                                                         0.0, None, low_open=True))
+        if not self.buses:
+            raise SystemError_(f"System {self.name!r} has no buses")
+        self._check_topology()
+
+    # ---- structure --------------------------------------------------------------------
+    @property
+    def bus_names(self) -> tuple[str, ...]:
+        """The bus names in order (the order of every bus-indexed array)."""
+        return tuple(b.name for b in self.buses)
+
+    @property
+    def branches(self) -> tuple[Line | Transformer, ...]:
+        """Lines, then transformers (the order of every branch-indexed array)."""
+        return self.lines + self.transformers
+
+    def bus_index(self, name: str) -> int:
+        """The position of bus ``name`` (``KeyError`` naming the bus and the system)."""
+        try:
+            return self.bus_names.index(name)
+        except ValueError:
+            raise KeyError(f"system {self.name!r} has no bus {name!r}") from None
+
+    def generator(self, name: str) -> Generator:
+        """The generator called ``name``."""
+        for g in self.generators:
+            if g.name == name:
+                return g
+        raise KeyError(f"system {self.name!r} has no generator {name!r}")
+
+    def branch(self, name: str) -> Line | Transformer:
+        """The line or transformer called ``name``."""
+        for b in self.branches:
+            if b.name == name:
+                return b
+        raise KeyError(f"system {self.name!r} has no line or transformer {name!r}")
+
+    def with_branch_status(self, name: str, in_service: bool) -> System:
+        """A copy with branch ``name`` switched in or out of service."""
+        self.branch(name)
+        return replace(
+            self,
+            lines=tuple(replace(b, in_service=in_service) if b.name == name else b
+                        for b in self.lines),
+            transformers=tuple(replace(b, in_service=in_service) if b.name == name else b
+                               for b in self.transformers))
+
+    def _check_topology(self) -> None:
+        known = set(self.bus_names)
+        for kind in ("lines", "transformers"):
+            for br in getattr(self, kind):
+                for end in (br.from_bus, br.to_bus):
+                    if end not in known:
+                        raise SystemError_(f"System {self.name!r}: {kind[:-1]} {br.name!r} "
+                                           f"connects to a missing bus {end!r}")
+        for kind in ("shunts", "loads", "generators", "infinite_buses"):
+            for dev in getattr(self, kind):
+                if dev.bus not in known:
+                    raise SystemError_(f"System {self.name!r}: {kind[:-1].replace('_', ' ')} "
+                                       f"{dev.name!r} is on a missing bus {dev.bus!r}")
+        sources = [(g.bus, f"generator {g.name!r}") for g in self.generators]
+        sources += [(s.bus, f"infinite bus {s.name!r}") for s in self.infinite_buses]
+        seen: dict[str, str] = {}
+        for bus, what in sources:
+            if bus in seen and ("infinite" in what or "infinite" in seen[bus]):
+                raise SystemError_(f"System {self.name!r}: {what} and {seen[bus]} share bus "
+                                   f"{bus!r}; an infinite bus holds its voltage alone")
+            seen.setdefault(bus, what)
+        slack_buses = {g.bus for g in self.generators if g.control == "slack"}
+        slack_buses |= {s.bus for s in self.infinite_buses}
+        if not slack_buses:
+            raise SystemError_(f"System {self.name!r} has no slack: give one generator "
+                               "control='slack' or add an InfiniteBus")
+        reached = _reachable(self, slack_buses)
+        islanded = [b for b in self.bus_names if b not in reached]
+        if islanded:
+            raise SystemError_(f"System {self.name!r}: bus(es) {islanded} have no in-service path "
+                               "to a slack bus (islanded)")
+
+    # ---- dict / JSON ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """A plain, JSON-able dict (machines and exciters carry their ``"model"`` name)."""
+        out: dict[str, Any] = {"name": self.name, "base_mva": self.base_mva, "f0": self.f0}
+        for kind in self._KINDS:
+            out[kind] = [_element_dict(item) for item in getattr(self, kind)]
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> System:
+        """The system described by ``data`` (the form of :meth:`to_dict`).
+
+        Raises
+        ------
+        ValueError
+            An unknown key (naming it and the element), an unknown machine or exciter model,
+            or any invalid value (from the element's own validation).
+        """
+        if not isinstance(data, Mapping):
+            raise ParameterTypeError(f"a system description must be a mapping, got "
+                                     f"{type(data).__name__}")
+        allowed = {"name", "base_mva", "f0", *cls._KINDS}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ValueError(f"unknown system keys {unknown}; expected some of {sorted(allowed)}")
+        kwargs: dict[str, Any] = {k: data[k] for k in ("name", "base_mva", "f0") if k in data}
+        for kind, element in cls._KINDS.items():
+            kwargs[kind] = tuple(_element_from_dict(element, item, kind)
+                                 for item in data.get(kind, ()))
+        return cls(**kwargs)
+
+    def to_json(self, path: str | Path | None = None, *, indent: int = 1) -> str:
+        """The JSON text of :meth:`to_dict`, also written to ``path`` when given."""
+        text = json.dumps(self.to_dict(), indent=indent, allow_nan=True)
+        if path is not None:
+            Path(path).write_text(text + "\n", encoding="utf-8")
+        return text
+
+    @classmethod
+    def from_json(cls, source: str | Path) -> System:
+        """A system from a JSON file path or a JSON text."""
+        text = str(source)
+        if not text.lstrip().startswith("{"):
+            path = Path(source)
+            size = path.stat().st_size
+            if size > _MAX_JSON_BYTES:
+                raise ValueError(f"{path}: {size} bytes is more than a system description "
+                                 f"({_MAX_JSON_BYTES} bytes at most)")
+            text = path.read_text(encoding="utf-8")
+        return cls.from_dict(json.loads(text))
+
+
+_MAX_JSON_BYTES = 64 * 2**20
+
+
+def _reachable(system: System, start: set[str]) -> set[str]:
+    neighbours: dict[str, set[str]] = {b: set() for b in system.bus_names}
+    for br in system.branches:
+        if br.in_service:
+            neighbours[br.from_bus].add(br.to_bus)
+            neighbours[br.to_bus].add(br.from_bus)
+    seen, stack = set(start), list(start)
+    while stack:
+        for nb in neighbours[stack.pop()]:
+            if nb not in seen:
+                seen.add(nb)
+                stack.append(nb)
+    return seen
+
+
+def _element_dict(item: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in fields(item):
+        value = getattr(item, f.name)
+        if hasattr(value, "model") and f.name in ("machine", "exciter"):
+            value = {"model": value.model, **{g.name: _plain(getattr(value, g.name))
+                                              for g in fields(value)}}
+        out[f.name] = _plain(value)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _element_from_dict(cls: type, data: Any, kind: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ParameterTypeError(f"each of System.{kind} must be a mapping, got {data!r}")
+    names = {f.name for f in fields(cls)}
+    label = data.get("name", "?")
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"{cls.__name__} {label!r}: unknown keys {unknown}; expected some of "
+                         f"{sorted(names)}")
+    kwargs = dict(data)
+    for key in ("p_mix", "q_mix", "saturation"):
+        if isinstance(kwargs.get(key), list):
+            kwargs[key] = tuple(kwargs[key])
+    if cls is Generator:
+        for key, registry in (("machine", MACHINE_MODELS), ("exciter", EXCITER_MODELS)):
+            if kwargs.get(key) is not None:
+                kwargs[key] = _model_from_dict(registry, kwargs[key], f"Generator {label!r}: {key}")
+    return cls(**kwargs)
+
+
+def _model_from_dict(registry: Mapping[str, type], data: Any, label: str) -> Any:
+    if not isinstance(data, Mapping) or "model" not in data:
+        raise ParameterTypeError(f"{label} must be a mapping with a 'model' key, got {data!r}")
+    model = data["model"]
+    if model not in registry:
+        raise ValueError(f"{label}: unknown model {model!r}; expected one of {sorted(registry)}")
+    cls = registry[model]
+    kwargs = {k: v for k, v in data.items() if k != "model"}
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(kwargs) - names)
+    if unknown:
+        raise ValueError(f"{label} ({model}): unknown keys {unknown}; expected some of "
+                         f"{sorted(names)}")
+    if isinstance(kwargs.get("saturation"), list):
+        kwargs["saturation"] = tuple(kwargs["saturation"])
+    return cls(**kwargs)

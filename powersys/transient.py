@@ -1,0 +1,317 @@
+"""Time-domain simulation of a multi-machine system: events and a batched fixed-step RK4.
+
+Events (docs/network.md section 5) act at instants on the integration grid:
+
+* :class:`BusFault` — a shunt ``r + j x`` at a bus from ``t_on`` to ``t_off`` (a three-phase
+  fault; ``x`` small: bolted);
+* :class:`BranchTrip` — a line or transformer taken out of (or put back into) service;
+* :class:`LoadStep` — a load's ``P`` and ``Q`` scaled (every ZIP share alike);
+* :class:`TorqueStep` — a change of a machine's mechanical torque [pu, machine base].
+
+Between events the network is fixed; every RK4 stage solves the network equations with
+:attr:`GridModel.step_iterations` Newton iterations from the last solution, and at each event the
+network is re-solved to convergence (voltages jump there). Everything is batched over the
+operating points and differentiable.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from .grid import GridModel, GridOperatingPoint
+from .params import real_in_range
+
+__all__ = ["BusFault", "BranchTrip", "LoadStep", "TorqueStep", "TransientResult",
+           "simulate_system"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class BusFault:
+    """A shunt ``r + j x`` [pu, system base] at ``bus`` from ``t_on`` to ``t_off`` [s]."""
+
+    bus: str
+    t_on: float
+    t_off: float
+    r: float = 0.0
+    x: float = 1e-4
+
+    def __post_init__(self) -> None:
+        real_in_range(self.t_on, "BusFault.t_on", 0.0)
+        real_in_range(self.t_off, "BusFault.t_off", self.t_on, low_open=True)
+        real_in_range(self.r, "BusFault.r", 0.0)
+        real_in_range(self.x, "BusFault.x", 0.0)
+        if self.r == 0.0 and self.x == 0.0:
+            raise ValueError("BusFault: r + j x must not be zero (give x=1e-4 for a bolted fault)")
+
+
+@dataclass(frozen=True)
+class BranchTrip:
+    """Branch ``branch`` switched to ``in_service`` at ``t`` [s] (False: tripped)."""
+
+    branch: str
+    t: float
+    in_service: bool = False
+
+    def __post_init__(self) -> None:
+        real_in_range(self.t, "BranchTrip.t", 0.0)
+
+
+@dataclass(frozen=True)
+class LoadStep:
+    """Load ``load`` scaled by ``scale`` (its P and Q, every share) from ``t`` [s] on."""
+
+    load: str
+    t: float
+    scale: float
+
+    def __post_init__(self) -> None:
+        real_in_range(self.t, "LoadStep.t", 0.0)
+        real_in_range(self.scale, "LoadStep.scale", 0.0)
+
+
+@dataclass(frozen=True)
+class TorqueStep:
+    """Mechanical torque of ``generator`` changed by ``delta`` [pu, machine base] at ``t``."""
+
+    generator: str
+    t: float
+    delta: float
+
+    def __post_init__(self) -> None:
+        real_in_range(self.t, "TorqueStep.t", 0.0)
+        real_in_range(self.delta, "TorqueStep.delta")
+
+
+Event = BusFault | BranchTrip | LoadStep | TorqueStep
+
+
+@dataclass(frozen=True, eq=False)
+class TransientResult:
+    """A simulated trajectory; ``t`` (n_t,), tensors (..., n_t, ...).
+
+    Attributes
+    ----------
+    t : Tensor, shape (n_t,)
+    x : Tensor, shape (..., n_t, n_states)
+    v : Tensor, shape (..., n_t, n_bus, 2)
+        Bus voltages (real, imaginary) [pu].
+    Pe : Tensor, shape (..., n_t, n_gen)
+        Electrical power of each machine [pu, machine base].
+    state_names, generator_names, bus_names : tuple of str
+    diverged : Tensor, bool, shape (...)
+        True where the states left the finite range or a speed deviated by more than
+        ``speed_limit``; those elements are frozen from then on (NaN).
+    """
+
+    t: Tensor
+    x: Tensor
+    v: Tensor
+    Pe: Tensor
+    state_names: tuple[str, ...]
+    generator_names: tuple[str, ...]
+    bus_names: tuple[str, ...]
+    diverged: Tensor
+
+    def __getitem__(self, name: str) -> Tensor:
+        """The trajectory of state ``name``, shape (..., n_t)."""
+        try:
+            return self.x[..., self.state_names.index(name)]
+        except ValueError:
+            raise KeyError(f"no state {name!r}") from None
+
+    def angles_deg(self, reference: str | None = None) -> Tensor:
+        """Rotor angles [deg] (..., n_t, n_gen), relative to ``reference``'s when given."""
+        idx = [self.state_names.index(f"{g}.delta") for g in self.generator_names]
+        delta = torch.rad2deg(self.x[..., idx])
+        if reference is not None:
+            delta = delta - delta[..., [self.generator_names.index(reference)]]
+        return delta
+
+    def voltage(self, bus: str) -> Tensor:
+        """Voltage magnitude at ``bus`` (..., n_t)."""
+        return torch.linalg.vector_norm(self.v[..., self.bus_names.index(bus), :], dim=-1)
+
+
+def _on_grid(t: float, dt: float, what: str) -> int:
+    k = round(t / dt)
+    if abs(k * dt - t) > 1e-9 * max(1.0, abs(t)):
+        raise ValueError(f"{what} = {t!r} s is not on the integration grid (a multiple of "
+                         f"dt = {dt!r} s)")
+    return k
+
+
+def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_end: float = 10.0,
+                    dt: float = 0.001, record_every: int = 1, speed_limit: float = 0.2,
+                    x0: Tensor | None = None) -> TransientResult:
+    """Integrate the system from its equilibrium through ``events`` (batched RK4).
+
+    Parameters
+    ----------
+    op : GridOperatingPoint
+        The equilibrium (any batch shape) the run starts from.
+    events : sequence of BusFault, BranchTrip, LoadStep, TorqueStep
+        Their instants must lie on the grid ``k dt``.
+    t_end, dt : float
+        Horizon and step [s].
+    record_every : int
+        Record every ``record_every``-th step (and the start).
+    speed_limit : float
+        A speed deviation beyond it [pu] flags the element as diverged.
+    x0 : Tensor, shape (..., n_states), optional
+        Start here instead of at the equilibrium (the network is solved for it first).
+
+    Returns
+    -------
+    TransientResult
+
+    Raises
+    ------
+    ValueError
+        Non-positive ``t_end``/``dt``, an event off the grid or after ``t_end``, a device or
+        bus name the system does not have.
+    """
+    if not isinstance(op, GridOperatingPoint):
+        raise TypeError(f"op must be a GridOperatingPoint, got {type(op).__name__}")
+    model = op.model
+    dt = real_in_range(dt, "dt", 0.0, None, low_open=True)
+    t_end = real_in_range(t_end, "t_end", dt)
+    n_steps = _on_grid(t_end, dt, "t_end")
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
+        raise ValueError(f"record_every must be a positive int, got {record_every!r}")
+    schedule = _schedule(model, events, dt, n_steps)
+    if x0 is None:
+        x = op.x0.clone()
+    else:
+        if not isinstance(x0, Tensor) or x0.shape[-1:] != op.x0.shape[-1:]:
+            raise ValueError(f"x0 must be a tensor (..., {model.n_states}), got "
+                             f"{getattr(x0, 'shape', type(x0).__name__)}")
+        if not bool(torch.isfinite(x0).all()):
+            raise ValueError("x0 must be finite")
+        x = x0.to(op.x0.dtype)
+    batch = x.shape[:-1]
+    v = op.V0.expand(*batch, *op.V0.shape[-2:]).clone()
+    diverged = torch.zeros(batch, dtype=torch.bool, device=x.device)
+    omega = model.indices([f"{g}.omega" for g in model.generator_names])
+    records: list[tuple[Tensor, Tensor, Tensor]] = []
+    times: list[float] = []
+    setting = _Setting(model, op)
+    kwargs = setting.kwargs()
+    Pe = None
+    for k in range(n_steps + 1):
+        changed = k == 0 and x0 is not None
+        for event in schedule.get(k, ()):
+            setting.apply(event)
+            changed = True
+        if changed:
+            kwargs = setting.kwargs()
+            _, aux0 = model.rates(x, op, v_guess=v, iterations=None, **kwargs)
+            v = aux0["v"].detach() if not x.requires_grad else aux0["v"]
+        if k % record_every == 0 or k == n_steps:
+            _, aux = model.rates(x, op, v_guess=v, iterations=model.step_iterations, **kwargs)
+            Pe = aux["Pe"]
+            records.append((x, aux["v"], Pe))
+            times.append(k * dt)
+        if k == n_steps:
+            break
+        x, v = _rk4(model, op, x, v, dt, kwargs)
+        bad = ~torch.isfinite(x).all(-1) | ((x[..., omega] - 1.0).abs() > speed_limit).any(-1)
+        if bool(bad.any()):
+            new = bad & ~diverged
+            if bool(new.any()):
+                logger.warning("simulate_system: %d element(s) diverged at t = %.4f s",
+                               int(new.sum()), (k + 1) * dt)
+            diverged = diverged | bad
+            x = torch.where(diverged[..., None], torch.full_like(x, math.nan), x)
+            v = torch.where(diverged[..., None, None], op.V0.expand_as(v), v)
+    xs, vs, pes = zip(*records, strict=True)
+    return TransientResult(torch.tensor(times, dtype=x.dtype, device=x.device),
+                           torch.stack(xs, -2), torch.stack(vs, -3), torch.stack(pes, -2),
+                           model.state_names, model.generator_names, model.system.bus_names,
+                           diverged)
+
+
+def _rk4(model: GridModel, op, x, v, dt, kwargs):
+    it = model.step_iterations
+    k1, a1 = model.rates(x, op, v_guess=v, iterations=it, **kwargs)
+    k2, a2 = model.rates(x + 0.5 * dt * k1, op, v_guess=a1["v"], iterations=it, **kwargs)
+    k3, a3 = model.rates(x + 0.5 * dt * k2, op, v_guess=a2["v"], iterations=it, **kwargs)
+    k4, a4 = model.rates(x + dt * k3, op, v_guess=a3["v"], iterations=it, **kwargs)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), a4["v"]
+
+
+def _schedule(model: GridModel, events, dt: float, n_steps: int) -> dict[int, list]:
+    """Events by the step index at which they act (validated against the system)."""
+    system = model.system
+    out: dict[int, list] = {}
+    for event in events:
+        if isinstance(event, BusFault):
+            system.bus_index(event.bus)
+            k_on = _on_grid(event.t_on, dt, "BusFault.t_on")
+            k_off = _on_grid(event.t_off, dt, "BusFault.t_off")
+            out.setdefault(k_on, []).append(("fault_on", event))
+            out.setdefault(k_off, []).append(("fault_off", event))
+            ks = (k_on, k_off)
+        elif isinstance(event, BranchTrip):
+            system.branch(event.branch)
+            ks = (_on_grid(event.t, dt, "BranchTrip.t"),)
+            out.setdefault(ks[0], []).append(("trip", event))
+        elif isinstance(event, LoadStep):
+            if event.load not in {ld.name for ld in system.loads}:
+                raise KeyError(f"system {system.name!r} has no load {event.load!r}")
+            ks = (_on_grid(event.t, dt, "LoadStep.t"),)
+            out.setdefault(ks[0], []).append(("load", event))
+        elif isinstance(event, TorqueStep):
+            system.generator(event.generator)
+            ks = (_on_grid(event.t, dt, "TorqueStep.t"),)
+            out.setdefault(ks[0], []).append(("torque", event))
+        else:
+            raise TypeError(f"events must be BusFault, BranchTrip, LoadStep or TorqueStep, got "
+                            f"{event!r}")
+        if max(ks) > n_steps:
+            raise ValueError(f"{event!r} acts after t_end")
+    return out
+
+
+class _Setting:
+    """The network and inputs in force: branch status, fault shunts, load scales, torques."""
+
+    def __init__(self, model: GridModel, op: GridOperatingPoint) -> None:
+        self.model, self.op = model, op
+        self.status = model.br_status.clone()
+        self.fault = torch.zeros(model.n_bus, dtype=torch.complex128 if model.dtype ==
+                                 torch.float64 else torch.complex64, device=model.device)
+        self.load_scale = torch.ones(len(model.system.loads), dtype=model.dtype,
+                                     device=model.device)
+        self.torque = torch.zeros(model.n_gen, dtype=model.dtype, device=model.device)
+        self.load_names = [ld.name for ld in model.system.loads]
+
+    def apply(self, item) -> None:
+        kind, event = item
+        model = self.model
+        if kind in ("fault_on", "fault_off"):
+            i = model.system.bus_index(event.bus)
+            y = 1.0 / complex(event.r, event.x)
+            self.fault = self.fault.clone()
+            self.fault[i] += y if kind == "fault_on" else -y
+        elif kind == "trip":
+            self.status = self.status.clone()
+            self.status[model.branch_names.index(event.branch)] = float(event.in_service)
+        elif kind == "load":
+            self.load_scale = self.load_scale.clone()
+            self.load_scale[self.load_names.index(event.load)] = event.scale
+        else:
+            self.torque = self.torque.clone()
+            self.torque[model.generator_names.index(event.generator)] += event.delta
+
+    def kwargs(self) -> dict:
+        Y = self.model.admittance(status=self.status, fault=self.fault, op=self.op,
+                                  load_scale=self.load_scale)
+        return {"Y": Y, "torque_offset": self.torque, "load_scale": self.load_scale}

@@ -1,0 +1,64 @@
+"""powersys.cases: the shipped systems against their published load flows and modes."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from powersys.cases import ieee9, two_area
+from powersys.grid import GridModel, power_flow
+from powersys.linear import linearize_system
+
+
+def test_ieee9_power_flow_matches_anderson_and_fouad():
+    """Anderson & Fouad (2003), Fig. 2.19: the published load flow, given to the printed digits
+    (voltages 3 decimals, angles 0.1 deg, MW/Mvar 0.1)."""
+    flow = power_flow(ieee9())
+    V = {"4": 1.026, "5": 0.996, "6": 1.013, "7": 1.026, "8": 1.016, "9": 1.032}
+    theta = {"2": 9.3, "3": 4.7, "4": -2.2, "5": -4.0, "6": -3.7, "7": 3.7, "8": 0.7, "9": 2.0}
+    system = ieee9()
+    for bus, value in V.items():
+        assert float(flow.V[system.bus_index(bus)]) == pytest.approx(value, abs=5e-4)
+    for bus, value in theta.items():
+        assert math.degrees(float(flow.theta[system.bus_index(bus)])) == pytest.approx(
+            value, abs=0.05)
+    assert 100 * flow.P_gen.numpy() == pytest.approx([71.6, 163.0, 85.0], abs=0.05)
+    assert 100 * flow.Q_gen.numpy() == pytest.approx([27.0, 6.7, -10.9], abs=0.05)
+
+
+def test_two_area_power_flow_matches_kundur():
+    """Kundur (1994), Example 12.6: G3 (the slack) about 719 MW, generator Q about 185 / 235 /
+    176 / 202 Mvar, about 400 MW from area 1 to area 2 over the two 7-8 circuits."""
+    system = two_area()
+    flow = power_flow(system)
+    assert 100 * float(flow.P_gen[2]) == pytest.approx(719, abs=1.0)
+    assert 100 * flow.Q_gen.numpy() == pytest.approx([185, 235, 176, 202], abs=1.0)
+    V = flow.result.voltage
+    i7, i8 = system.bus_index("7"), system.bus_index("8")
+    line = system.branch("L7-8a")
+    y = 1 / complex(line.r, line.x)
+    I = (V[i7] - V[i8]) * y + V[i7] * 1j * line.b / 2
+    tie = 2 * 100 * float((V[i7] * I.conj()).real)
+    assert tie == pytest.approx(400, abs=15)
+
+
+def _em_modes(system):
+    lam = torch.linalg.eigvals(linearize_system(GridModel(system).operating_point()).A).numpy()
+    osc = lam[(lam.imag > 0.5) & (lam.imag / (2 * np.pi) < 2.5)]
+    return osc[np.argsort(osc.imag)]
+
+
+def test_two_area_modes_are_kundurs():
+    """Kundur's Example 12.6: with constant field voltage an inter-area mode near 0.55 Hz with a
+    damping ratio of a few per cent and two local modes near 1.1 Hz damped near 8 %; with the
+    high-gain thyristor exciter the inter-area mode becomes unstable. (The book's exact values
+    depend on its saturation and load model; the precise external check is ANDES's,
+    benchmarks/andes_xcheck.py.)"""
+    modes = _em_modes(two_area())
+    f, zeta = modes.imag / (2 * np.pi), -modes.real / np.abs(modes)
+    assert modes.size == 3
+    assert 0.5 < f[0] < 0.6 and 0.01 < zeta[0] < 0.06
+    assert np.all((1.0 < f[1:]) & (f[1:] < 1.2)) and np.all((0.06 < zeta[1:]) & (zeta[1:] < 0.1))
+    modes_exc = _em_modes(two_area(exciter="exst1"))
+    assert modes_exc[0].real > 0  # the inter-area mode, unstable without a PSS
