@@ -28,6 +28,7 @@ from . import (
     machines,
     metrics,
     modal,
+    modeshapes,
     objectives,
     scig,
     stability,
@@ -86,5 +87,5 @@ __all__ = [
     "tracking", "training", "tuning", "wind",
     # the network-general layer (docs/network.md)
     "System", "GridModel", "cases", "grid", "linearize_system", "loadflow", "machines",
-    "power_flow", "simulate_system", "system", "transient", "ybus",
+    "modeshapes", "power_flow", "simulate_system", "system", "transient", "ybus",
 ]

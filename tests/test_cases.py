@@ -62,3 +62,26 @@ def test_two_area_modes_are_kundurs():
     assert np.all((1.0 < f[1:]) & (f[1:] < 1.2)) and np.all((0.06 < zeta[1:]) & (zeta[1:] < 0.1))
     modes_exc = _em_modes(two_area(exciter="exst1"))
     assert modes_exc[0].real > 0  # the inter-area mode, unstable without a PSS
+
+
+def test_two_area_mode_shapes_are_kundurs():
+    """Kundur's mode shapes (Example 12.6): in the inter-area mode G1, G2 swing
+    against G3, G4; in the two local modes G1 against G2 and G3 against G4."""
+    import warnings
+
+    import powersys as ps
+    from powersys.modeshapes import classify_modes
+
+    system = two_area()
+    lin = linearize_system(GridModel(system).operating_point())
+    with warnings.catch_warnings():  # the double zero of the angle and speed references
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = ps.modal_analysis(lin.A, lin.state_names,
+                                em_states=[n for n in lin.state_names if n.endswith("omega")])
+    areas = {g.name: system.buses[system.bus_index(g.bus)].area for g in system.generators}
+    infos = sorted(classify_modes(res, areas=areas), key=lambda m: m.frequency_hz)
+    groups = [{frozenset(m.group_a), frozenset(m.group_b)} for m in infos]
+    assert [m.kind for m in infos] == ["inter-area", "local", "local"]
+    assert groups[0] == {frozenset({"G1", "G2"}), frozenset({"G3", "G4"})}
+    assert {frozenset({"G1"}), frozenset({"G2"})} in groups[1:]
+    assert {frozenset({"G3"}), frozenset({"G4"})} in groups[1:]

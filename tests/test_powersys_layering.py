@@ -73,7 +73,7 @@ LAYERS = (
     {"params", "network", "wind", "scig", "operating", "plant", "controllers", "equilibrium",
      "simulate", "metrics", "system", "ybus", "loadflow", "machines", "grid", "transient",
      "cases"},
-    {"linear", "modal", "tracking", "stability", "objectives", "costs", "kundur"},
+    {"linear", "modal", "modeshapes", "tracking", "stability", "objectives", "costs", "kundur"},
     {"design", "ga", "tuning", "training"},
 )
 
