@@ -13,6 +13,7 @@ itself.) ``HybridTrainer._fast_epochs = False`` selects the reference loop.
 """
 
 import copy
+import itertools
 import math
 
 import numpy as np
@@ -70,14 +71,70 @@ def _both(model, X, y, val=None, **kw):
     return _fit(model, X, y, True, val, **kw), _fit(model, X, y, False, val, **kw)
 
 
+def _pairs(case):
+    """The (factor, value, factor, value) pairs of settings that one case exercises."""
+    return {(i, case[i], j, case[j]) for i, j in itertools.combinations(range(len(case)), 2)}
+
+
+def _all_pairs(levels):
+    """A pairwise (all-pairs, strength-2 covering) subset of ``itertools.product(*levels)``.
+
+    Every value of every factor meets every value of every other factor in at least one
+    chosen case. Greedy and deterministic: each step takes the first case of the product that
+    covers the most pairs not covered yet, until none is left. For seven two-valued factors
+    it chooses 7 of the 128 cases (the minimum is 6).
+    """
+    todo = set().union(*map(_pairs, itertools.product(*levels)))
+    chosen = []
+    while todo:
+        best = max(itertools.product(*levels), key=lambda case: len(_pairs(case) & todo))
+        chosen.append(best)
+        todo -= _pairs(best)
+    return chosen
+
+
 # --------------------------------------------------------------------------- same trajectory
-@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
-@pytest.mark.parametrize("mf", ["gaussian", "bell"])
-@pytest.mark.parametrize("rules", ["grid", "scatter"])
-@pytest.mark.parametrize("order", [0, 1])
-@pytest.mark.parametrize("n_outputs", [1, 2])
-@pytest.mark.parametrize("validation", [False, True])
-@pytest.mark.parametrize("ridge", [0.0, 1e-3])
+# The factors of the trajectory test, in its argument order, each with its two settings.
+_TRAJECTORY_LEVELS = {
+    "dtype": [torch.float64, torch.float32],
+    "mf": ["gaussian", "bell"],
+    "rules": ["grid", "scatter"],
+    "order": [0, 1],
+    "n_outputs": [1, 2],
+    "validation": [False, True],
+    "ridge": [0.0, 1e-3],
+}
+_TRAJECTORY_PAIRWISE = _all_pairs(list(_TRAJECTORY_LEVELS.values()))
+
+
+def _trajectory_cases():
+    """All 128 settings, with the ids the former stacked parametrizations gave them; those
+    outside the pairwise set are marked slow (``-m slow`` runs them, the default run the
+    pairwise ones, ``-m "slow or not slow"`` each of the 128 once)."""
+    names = list(_TRAJECTORY_LEVELS)
+    for case in itertools.product(*_TRAJECTORY_LEVELS.values()):
+        kw = dict(zip(names, case, strict=True))
+        cid = "-".join([*(str(kw[n]) for n in reversed(names[1:])),
+                        f"dtype{_TRAJECTORY_LEVELS['dtype'].index(kw['dtype'])}"])
+        marks = () if case in _TRAJECTORY_PAIRWISE else pytest.mark.slow
+        yield pytest.param(*case, id=cid, marks=marks)
+
+
+def test_the_default_trajectory_cases_cover_every_pair_of_settings():
+    """The cases of the default run (those not marked slow) meet every setting of each factor
+    with every setting of each other factor; the slow ones complete the product."""
+    levels = list(_TRAJECTORY_LEVELS.values())
+    cases = list(_trajectory_cases())
+    default = [c.values for c in cases if not c.marks]
+    every_pair = set().union(*map(_pairs, itertools.product(*levels)))
+    assert len(every_pair) == 4 * math.comb(len(levels), 2)  # 2 x 2 settings per factor pair
+    assert set().union(*map(_pairs, default)) == every_pair
+    assert len(set(default)) == len(default) <= 8
+    assert sorted(map(repr, (c.values for c in cases))) == sorted(
+        map(repr, itertools.product(*levels))) and len(cases) == 128
+
+
+@pytest.mark.parametrize(list(_TRAJECTORY_LEVELS), list(_trajectory_cases()))
 def test_fast_epochs_follow_the_reference_trajectory_bit_for_bit(
     dtype, mf, rules, order, n_outputs, validation, ridge
 ):
