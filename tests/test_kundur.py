@@ -1,7 +1,8 @@
 """Kundur (1994) chapter 12 examples: published values and internal-consistency checks.
 
 Published values are from P. Kundur, *Power System Stability and Control*, McGraw-Hill 1994,
-Examples 12.2 and 12.3. They are all compared at relative tolerance 1e-3, the brief's tolerance.
+Examples 12.2 and 12.3. They are all compared at relative tolerance 1e-3, the tolerance
+docs/model.md §7 states for the published values.
 For some values the printed precision is looser than this (for example -0.110 is only good to
 +-0.0005, which is 4.5e-3 relative), but the computed values meet 1e-3 anyway, so no tolerance
 is loosened. The largest relative error, 6.3e-4, is on -0.110.
@@ -32,7 +33,7 @@ from powersys.kundur import (
     state_matrix,
 )
 
-REL = 1e-3  # the brief's tolerance for published values
+REL = 1e-3  # docs/model.md §7: the tolerance for the published (rounded) values
 
 
 def _close(computed: float, published: float, rel: float = REL) -> None:
