@@ -2,7 +2,7 @@
 
 * ``torchanfis-hybrid`` (``pyproject.toml``): the package ``torchanfis`` only, requiring torch and
   numpy (matplotlib under the ``plot`` extra);
-* ``powersys-smib`` (``packaging/powersys``): the package ``powersys`` only, requiring
+* ``torch-powersys`` (``packaging/powersys``): the package ``powersys`` only, requiring
   ``torchanfis-hybrid`` at its own version plus torch, numpy, scipy and matplotlib.
 
 Neither ships ``experiments/``, ``tests/``, ``results/`` nor a console script. The wheels are built
@@ -25,7 +25,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ANFIS_DIST, ANFIS_PKG = "torchanfis-hybrid", "torchanfis"
-POWERSYS_DIST, POWERSYS_PKG, POWERSYS_PROJECT = "powersys-smib", "powersys", "packaging/powersys"
+POWERSYS_DIST, POWERSYS_PKG, POWERSYS_PROJECT = "torch-powersys", "powersys", "packaging/powersys"
+OLD_POWERSYS_DIST = "powersys-smib"  # its name up to 0.1.0
 # Never in a wheel, at any depth.
 FORBIDDEN = {"experiments", "tests", "results", "docs", "benchmarks", "scripts", "packaging",
              "__pycache__"}
@@ -125,7 +126,7 @@ def test_powersys_requirements_pin_the_anfis_distribution(wheels):
     requirements = _requirements(metadata)
     base = _base(requirements)
     assert set(base) == {ANFIS_DIST, "torch", "numpy", "scipy", "matplotlib"}
-    assert len(base) == len(requirements), "powersys-smib has no extras"
+    assert len(base) == len(requirements), f"{POWERSYS_DIST} has no extras"
     assert str(base[ANFIS_DIST].specifier) == f"=={_version()}"
 
 
@@ -135,7 +136,7 @@ def test_powersys_sdist_is_self_contained(wheels, tmp_path):
     _build(["-c", f"from hatchling.build import build_sdist; build_sdist({str(tmp_path)!r})"],
            cwd=project)
     (sdist,) = tmp_path.glob("*.tar.gz")
-    top = f"powersys_smib-{_version()}"
+    top = f"{POWERSYS_DIST.replace('-', '_')}-{_version()}"
     with tarfile.open(sdist) as tar:
         members = {m.name for m in tar.getmembers() if m.isfile()}
         safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}  # 3.10.12+, 3.11.4+
@@ -195,3 +196,6 @@ def test_installed_distributions_agree_with_the_checkout():
         "the installed metadata is stale: re-run `bash scripts/setup.sh test`")
     pinned = [r for r in importlib.metadata.requires(POWERSYS_DIST) or [] if "==" in r]
     assert [_normalize(r.split("==")[0]) for r in pinned] == [ANFIS_DIST], pinned
+    # the powersys distribution's name before torch-powersys: scripts/setup.sh removes it
+    with pytest.raises(importlib.metadata.PackageNotFoundError):
+        importlib.metadata.distribution(OLD_POWERSYS_DIST)

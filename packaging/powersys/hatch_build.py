@@ -1,4 +1,4 @@
-"""Hatchling hooks of the powersys-smib distribution (see pyproject.toml beside this file).
+"""Hatchling hooks of the torch-powersys distribution (see pyproject.toml beside this file).
 
 * :class:`PinANFISDistribution` (metadata hook): the dependencies are the ones listed under
   ``[tool.hatch.metadata.hooks.custom]`` plus ``torchanfis-hybrid==<this version>``, the version
