@@ -13,7 +13,7 @@ Importing powersys imports neither scipy (the saturated solver of :mod:`powersys
 it when first run) nor matplotlib (the plotting helpers import it when called).
 """
 
-# One version for both distributions: powersys-smib pins torchanfis-hybrid to the same version
+# One version for both distributions: torch-powersys pins torchanfis-hybrid to the same version
 # (packaging/powersys/hatch_build.py), which is read from torchanfis/__init__.py.
 from torchanfis import __version__ as __version__
 
@@ -21,7 +21,10 @@ from . import (
     cases,
     costs,
     design,
+    facts,
+    farms,
     ga,
+    governors,
     grid,
     kundur,
     loadflow,
@@ -31,6 +34,7 @@ from . import (
     modeshapes,
     objectives,
     scig,
+    signals,
     stability,
     system,
     tracking,
@@ -40,7 +44,7 @@ from . import (
     wind,
     ybus,
 )
-from .controllers import CPSS, ANFISController, LeadLag, LinearFeedback, Parallel
+from .controllers import CPSS, IEEEST, ANFISController, LeadLag, LinearFeedback, Parallel
 from .equilibrium import OperatingPoint, operating_point
 from .grid import GridModel, power_flow
 from .linear import (
@@ -86,6 +90,7 @@ __all__ = [
     "simulate", "stability", "standard_disturbances", "track_modes", "track_swing_mode",
     "tracking", "training", "tuning", "wind",
     # the network-general layer (docs/network.md)
-    "System", "GridModel", "cases", "grid", "linearize_system", "loadflow", "machines",
-    "modeshapes", "power_flow", "simulate_system", "system", "transient", "ybus",
+    "System", "GridModel", "IEEEST", "cases", "facts", "farms", "governors", "grid",
+    "linearize_system", "loadflow", "machines", "modeshapes", "power_flow", "signals",
+    "simulate_system", "system", "transient", "ybus",
 ]

@@ -20,6 +20,7 @@ from .system import (
     GENROU,
     Bus,
     ClassicalMachine,
+    FarmSite,
     Generator,
     InfiniteBus,
     Line,
@@ -28,6 +29,7 @@ from .system import (
     Shunt,
     StaticExciter,
     System,
+    TCSCDevice,
     Transformer,
 )
 
@@ -171,33 +173,39 @@ def ieee9(*, machine: str = "classical") -> System:
                   base_mva=100.0, f0=60.0)
 
 
-def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0) -> System:
+def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0,
+               wind_speed: float = 12.0) -> System:
     """The study's single machine against an infinite bus as a :class:`System`.
 
     Buses ``t`` (the terminal), ``m`` (the high-voltage bus) and ``B`` (the infinite bus, at
-    ``Network.Vb``); the step-up transformer ``XT`` from t to m and the line from m to B with
-    the TCSC's steady compensation folded into its reactance, ``XL - X0``; the one-axis
-    machine with ``Ra = 0`` and the static exciter of the case, delivering ``P`` at ``Vt``.
-    Everything is per unit on the machine's base (the system base equals it).
+    ``Network.Vb``); the step-up transformer ``XT`` from t to m, the line ``XL`` from m to B
+    with the case's TCSC in series (device ``"TCSC"``, steady compensation ``X0``); the
+    one-axis machine with ``Ra = 0`` and the static exciter of the case, delivering ``P`` at
+    ``Vt``; the case's wind farm (``"W1"``, at ``wind_speed``) at bus m. Everything is per unit
+    on the machine's base (the system base equals it). The ports are ``"G1.exciter"`` (the
+    PSS's) and ``"TCSC"`` (the study's lead-lag's).
 
-    Raises
-    ------
-    NotImplementedError
-        For a case with a wind farm: farms on a general network come with the next step of
-        the network work (use ``StudyCase().without_wind()`` or ``case=None``).
+    Parameters
+    ----------
+    case : StudyCase, optional
+        Default :class:`~powersys.params.StudyCase` (with its type-3 farm); pass
+        ``StudyCase().without_wind()`` for the machine alone.
+    P, Vt : float
+        The generator's power and terminal voltage [pu].
+    wind_speed : float
+        The farm's wind speed [m/s] (ignored without a farm).
     """
-    case = StudyCase().without_wind() if case is None else case
-    if case.wind is not None:
-        raise NotImplementedError("wind farms are not yet devices of a general System; build "
-                                  "the SMIB from case.without_wind()")
+    case = StudyCase() if case is None else case
     g, e, net, t = case.generator, case.exciter, case.network, case.tcsc
     base = 100.0
     buses = (Bus("t", base_kv=24.0), Bus("m", base_kv=400.0), Bus("B", base_kv=400.0))
     transformers = (Transformer("T", "t", "m", x=net.XT),)
-    lines = (Line("L", "m", "B", x=net.XL - t.X0),)
+    lines = (Line("L", "m", "B", x=net.XL),)
+    tcsc = TCSCDevice("TCSC", "L", X0=t.X0, Ts=t.Ts, Ks=t.Ks, X_min=t.X_min, X_max=t.X_max)
     shunts = (Shunt("Cm", "m", b=net.B_shunt),) if net.B_shunt else ()
     machine = OneAxisMachine(H=g.H, D=g.D, Xd=g.Xd, Xq=g.Xq, Xd_p=g.Xd_p, Td0_p=g.Td0_p)
     exciter = StaticExciter(KA=e.KA, TA=e.TA, Efd_min=e.Efd_min, Efd_max=e.Efd_max)
     gen = Generator("G1", "t", machine=machine, exciter=exciter, S_rated_mva=base, P=P, V=Vt)
+    farms = () if case.wind is None else (FarmSite("W1", "m", case.wind, wind_speed),)
     return System("study_smib", buses, lines, transformers, shunts, (), (gen,),
-                  (InfiniteBus("INF", "B", V=net.Vb),), base_mva=base, f0=g.f0)
+                  (InfiniteBus("INF", "B", V=net.Vb),), (tcsc,), farms, base_mva=base, f0=g.f0)

@@ -43,7 +43,8 @@ from torchanfis.constraints import Positive
 from .params import ParameterTypeError, _describe, real_number
 from .plant import ControllerFunction, Signals, _stack_broadcast, prepare_controller
 
-__all__ = ["LeadLag", "CPSS", "ANFISController", "LinearFeedback", "Parallel",
+__all__ = ["LeadLag", "CPSS", "ANFISController", "LinearFeedback", "Parallel", "IEEEST",
+           "IEEEST_PARAMETERS", "IEEEST_DEFAULTS", "IEEEST_LIMITS", "IEEEST_DEFAULT_TRAINABLE",
            "LEADLAG_PARAMETERS", "LEADLAG_DEFAULTS", "MIN_TIME_CONSTANT",
            "DEFAULT_RATE_TIME_CONSTANT", "CONTROLLER_REGISTRY", "register_controller",
            "controller_to_dict", "controller_from_dict", "check_rate_time_constant",
@@ -1127,3 +1128,340 @@ class Parallel(_Controller):
             return dz, total if limits is None else total.clamp(*limits)
 
         return evaluate
+
+
+# ---------------------------------------------------------------------------------- IEEEST
+#: the parameters of :class:`IEEEST`, in the order of its description
+IEEEST_PARAMETERS = ("A1", "A2", "A3", "A4", "A5", "A6", "T1", "T2", "T3", "T4", "T5", "T6",
+                     "KS")
+#: the defaults of :class:`IEEEST`: no filter (``A1..A6 = 0``), two 0.5 s / 0.1 s lead-lags, a
+#: 10 s washout of unit high-frequency gain (ANDES's data defaults are 1 throughout)
+IEEEST_DEFAULTS = {"A1": 0.0, "A2": 0.0, "A3": 0.0, "A4": 0.0, "A5": 0.0, "A6": 0.0,
+                   "T1": 0.5, "T2": 0.1, "T3": 0.5, "T4": 0.1, "T5": 10.0, "T6": 10.0,
+                   "KS": 1.0}
+#: ANDES's output limits ``(LSMIN, LSMAX)`` [pu]
+IEEEST_LIMITS = (-0.3, 0.3)
+#: the parameters :class:`IEEEST` makes ``nn.Parameter``s by default (those the structure uses)
+IEEEST_DEFAULT_TRAINABLE = ("KS", "T1", "T3")
+
+
+def _uniform_sign(name: str, t: Tensor) -> bool:
+    """Whether the non-negative ``t`` is positive (True) or zero (False) throughout; a batch
+    mixing both raises ``ValueError`` naming ``name`` (the value fixes the structure)."""
+    pos = t > 0
+    if bool(pos.all()):
+        return True
+    if not bool(pos.any()):
+        return False
+    raise ValueError(f"{name} must be zero throughout or positive throughout the batch (a zero "
+                     f"{name} removes states), got zeros and positive values")
+
+
+@register_controller
+class IEEEST(_Controller):
+    """The IEEE 421.5 PSS1A / PSS/E IEEEST stabiliser as ANDES implements it
+    (andes/models/pss/ieeest.py, ``IEEESTModel``, lines 78-97).
+
+    ``y = clip(F(s) · (1 + sT1)/(1 + sT2) · (1 + sT3)/(1 + sT4) · KS sT5/(1 + sT6) · u,
+    LSMIN, LSMAX)`` with the filter ``F(s) = (1 + A5 s + A6 s^2) / ((1 + A1 s + A2 s^2)(1 + A3 s
+    + A4 s^2))``; ``u`` is the signal :attr:`signal` of :class:`Signals` (ANDES's MODE 1: the
+    speed deviation).
+
+    Parameters
+    ----------
+    A1, ..., A6 : float or Tensor, shape (...)
+        Filter time constants [s, s^2]; non-negative (default 0: no filter).
+    T1, T2, T3, T4 : float or Tensor, shape (...)
+        Lead (``T1``, ``T3``) and lag (``T2``, ``T4``) time constants [s]; non-negative.
+    T5 : float or Tensor, shape (...)
+        Washout numerator time constant [s]; non-negative (0: the washout is a lag).
+    T6 : float or Tensor, shape (...)
+        Washout time constant [s]; positive.
+    KS : float or Tensor, shape (...)
+        Gain [pu output / pu input]; any sign.
+    limits : (float, float) or None
+        ``(LSMIN, LSMAX)`` (ANDES's defaults ``(-0.3, 0.3)``); ``None`` or ``±inf`` on one side:
+        no limit there.
+    trainable : list or tuple of str, optional
+        Which parameters are ``nn.Parameter``s; the rest are fixed buffers that keep their
+        autograd graph (a GA population being refined). Default (None): ``KS``, ``T1``, ``T3``
+        (:data:`IEEEST_DEFAULT_TRAINABLE`, LeadLag's choice), less those the structure does
+        not use. A parameter that is zero where it fixes the structure (``A2``, ``A4``,
+        ``T2``, ``T4``, ``T5``, ``A1`` with ``A2 = 0``) or that the structure ignores (notes)
+        cannot be trainable. The parameters are the plain values (zero is meaningful here, so
+        there is no positivity map as in :class:`LeadLag`): a tuner keeps a trainable lag
+        time constant (``T2``, ``T4``, ``T6``, ``A2``, ``A4``) positive, e.g. by its bounds.
+    signal : str
+        The measured signal, ``"domega"`` (default) or ``"domega_dot"``.
+
+    Raises
+    ------
+    ValueError
+        A non-finite or negative time constant, ``T6 <= 0``, a structural parameter zero in
+        part of the batch only, or an impossible ``trainable``, naming the argument.
+    ParameterTypeError
+        (Also a ``TypeError``.) A parameter that is not a real number or tensor.
+
+    Notes
+    -----
+    The blocks and their states (ANDES's names), with ``u`` the input of each::
+
+        F1  (A2 > 0):          A2 dF1_x/dt = u - F1_y - A1 F1_x,  dF1_y/dt = F1_x,  y = F1_y
+            (A2 = 0, A1 > 0):  A1 dF1_y/dt = u - F1_y,  y = F1_y
+            (A1 = A2 = 0):     y = u                                   (no state)
+        F2  (A4 > 0):          A4 dF2_x1/dt = e = u - F2_x2 - A3 F2_x1,  dF2_x2/dt = F2_x1,
+                               y = F2_x2 + A5 F2_x1 + (A6/A4) e
+            (A4 = 0):          y = u                                   (no state)
+        LL1 (T2 > 0):          T2 dLL1_x/dt = u - LL1_x,  y = (T1/T2)(u - LL1_x) + LL1_x
+            (T2 = 0):          y = u                                   (no state)
+        LL2                    the same with T3, T4
+        WO                     T6 dWO_x/dt = KS u - WO_x,
+                               y = (T5/T6)(KS u - WO_x)  (T5 > 0), y = WO_x  (T5 = 0)
+        output                 clip(y, LSMIN, LSMAX)
+
+    This is ANDES's structure, zero time constants included: ``Lag2ndOrd`` for F1 (whose
+    ``F1_x`` turns algebraic at ``A2 = 0``, leaving the first-order lag; at ``A1 = A2 = 0`` it
+    forces ``y = u``, realised here without states), ``LeadLag2ndOrd(zero_out=True)`` for F2
+    (``A4 = 0`` bypasses the block, ignoring ``A3``, ``A5``, ``A6``), ``LeadLag(zero_out=True)``
+    for LL1 and LL2 (``T2 = 0`` bypasses, ignoring ``T1``; likewise ``T4``, ``T3``) and
+    ``WashoutOrLag(zero_out=True)`` (``T5 = 0``: the lag ``KS/(1 + s T6)``). As in ANDES (whose
+    flags are evaluated once, at initialisation) the structure is fixed at construction, so the
+    parameters that select it must be zero or positive throughout a batch. All states are zero
+    at rest. The output is the hard-limited ``V_ss`` (ANDES's ``VLIM``); the voltage-enabling
+    limits ``VCU``/``VCL`` (``OLIM``) are not modelled (always enabled, ANDES's default).
+
+    Examples
+    --------
+    >>> pss = IEEEST(KS=20.0, T1=0.15, T2=0.03, T3=0.15, T4=0.03, T5=1.4, T6=1.4)
+    >>> pss.state_names
+    ('LL1_x', 'LL2_x', 'WO_x')
+    >>> A, B, C, D = pss.linear_block()
+    >>> round(float(D[0, 0].detach()), 6)  # the high-frequency gain KS (T5/T6)(T1/T2)(T3/T4)
+    500.0
+    """
+
+    def __init__(self, *, A1=IEEEST_DEFAULTS["A1"], A2=IEEEST_DEFAULTS["A2"],
+                 A3=IEEEST_DEFAULTS["A3"], A4=IEEEST_DEFAULTS["A4"], A5=IEEEST_DEFAULTS["A5"],
+                 A6=IEEEST_DEFAULTS["A6"], T1=IEEEST_DEFAULTS["T1"], T2=IEEEST_DEFAULTS["T2"],
+                 T3=IEEEST_DEFAULTS["T3"], T4=IEEEST_DEFAULTS["T4"], T5=IEEEST_DEFAULTS["T5"],
+                 T6=IEEEST_DEFAULTS["T6"], KS=IEEEST_DEFAULTS["KS"], limits=IEEEST_LIMITS,
+                 trainable: Sequence[str] | None = None, signal: str = "domega") -> None:
+        super().__init__()
+        chosen = None if trainable is None else _check_names("trainable", trainable,
+                                                             IEEEST_PARAMETERS)
+        if not isinstance(signal, str) or signal not in Signals._fields:
+            raise ValueError(f"signal must be one of {Signals._fields}, got {signal!r}")
+        self.signal = signal
+        self.limits = _check_limits(limits)
+        values = dict(A1=A1, A2=A2, A3=A3, A4=A4, A5=A5, A6=A6, T1=T1, T2=T2, T3=T3, T4=T4,
+                      T5=T5, T6=T6, KS=KS)
+        ref = next((v for v in values.values() if isinstance(v, Tensor)), None)
+        dtype = ref.dtype if ref is not None and ref.is_floating_point() else torch.float64
+        tensors = {name: _as_parameter(name, value, dtype) for name, value in values.items()}
+        for name, t in tensors.items():
+            if name != "KS" and bool((t < 0).any()):
+                raise ValueError(f"time constant {name} must be non-negative, got "
+                                 f"{_offending(t, t < 0)} s")
+        if bool((tensors["T6"] <= 0).any()):
+            raise ValueError(f"time constant T6 must be positive, got "
+                             f"{_offending(tensors['T6'], tensors['T6'] <= 0)} s")
+        # the structure (ANDES's zero_out flags): the order of F1, F2/LL1/LL2 present, washout
+        a2 = _uniform_sign("A2", tensors["A2"])
+        a1 = _uniform_sign("A1", tensors["A1"]) if not a2 else True
+        self._f1_order = 2 if a2 else (1 if a1 else 0)
+        self._f2 = _uniform_sign("A4", tensors["A4"])
+        self._ll1 = _uniform_sign("T2", tensors["T2"])
+        self._ll2 = _uniform_sign("T4", tensors["T4"])
+        self._washout = _uniform_sign("T5", tensors["T5"])
+        unused = set()
+        if self._f1_order == 0:
+            unused |= {"A1", "A2"}
+        elif self._f1_order == 1:
+            unused.add("A2")
+        if not self._f2:
+            unused |= {"A3", "A4", "A5", "A6"}
+        if not self._ll1:
+            unused |= {"T1", "T2"}
+        if not self._ll2:
+            unused |= {"T3", "T4"}
+        if not self._washout:
+            unused.add("T5")
+        if chosen is None:
+            chosen = tuple(n for n in IEEEST_DEFAULT_TRAINABLE if n not in unused)
+        self.trainable = chosen
+        bad = sorted(set(self.trainable) & unused, key=IEEEST_PARAMETERS.index)
+        if bad:
+            raise ValueError(f"trainable names {bad}, which this structure does not use (a zero "
+                             "A2, A4, T2, T4 or T5, or A1 = A2 = 0, removes its block or term; "
+                             "see the class notes)")
+        for name, t in tensors.items():
+            if name in self.trainable:
+                setattr(self, name, nn.Parameter(t.detach()))
+            else:  # fixed values keep their autograd graph
+                self.register_buffer(name, t)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """ANDES's names of the states present (class notes), in the order of the chain."""
+        names = {0: (), 1: ("F1_y",), 2: ("F1_x", "F1_y")}[self._f1_order]
+        names += ("F2_x1", "F2_x2") if self._f2 else ()
+        names += ("LL1_x",) if self._ll1 else ()
+        names += ("LL2_x",) if self._ll2 else ()
+        return (*names, "WO_x")
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return torch.broadcast_shapes(*(getattr(self, n).shape for n in IEEEST_PARAMETERS))
+
+    @property
+    def LSMIN(self) -> float:  # noqa: N802
+        """Lower output limit [pu] (``-inf``: none)."""
+        return self.limits[0]
+
+    @property
+    def LSMAX(self) -> float:  # noqa: N802
+        """Upper output limit [pu] (``inf``: none)."""
+        return self.limits[1]
+
+    # -------------------------------------------------------------- realisations
+    def prepare(self) -> ControllerFunction:
+        """:meth:`forward` with the coefficients (reciprocals, ratios) computed once (see
+        :meth:`LeadLag.prepare`); they stay in the autograd graph."""
+        return self._evaluator(_active_limits(self.limits))
+
+    def _evaluator(self, limits: tuple[float, float] | None) -> ControllerFunction:
+        f1, f2, ll1, ll2, wo = self._f1_order, self._f2, self._ll1, self._ll2, self._washout
+        A1, KS, signal = self.A1, self.KS, self.signal
+        inv_f1 = self.A2.reciprocal() if f1 == 2 else (self.A1.reciprocal() if f1 == 1 else None)
+        A3, A5 = self.A3, self.A5
+        inv_A4 = self.A4.reciprocal() if f2 else None
+        r6 = self.A6 * inv_A4 if f2 else None
+        inv_T2 = self.T2.reciprocal() if ll1 else None
+        r1 = self.T1 * inv_T2 if ll1 else None
+        inv_T4 = self.T4.reciprocal() if ll2 else None
+        r3 = self.T3 * inv_T4 if ll2 else None
+        inv_T6 = self.T6.reciprocal()
+        r5 = self.T5 * inv_T6 if wo else None
+
+        def evaluate(z: Tensor, signals: Signals) -> tuple[Tensor, Tensor]:
+            x = z.unbind(-1)
+            y = getattr(signals, signal)
+            rates: list[Tensor] = []
+            i = 0
+            if f1 == 2:
+                xf, yf = x[0], x[1]
+                rates += [(y - yf - A1 * xf) * inv_f1, xf]
+                y, i = yf, 2
+            elif f1 == 1:
+                rates.append((y - x[0]) * inv_f1)
+                y, i = x[0], 1
+            if f2:
+                x1, x2 = x[i], x[i + 1]
+                e = y - x2 - A3 * x1
+                rates += [e * inv_A4, x1]
+                y, i = x2 + A5 * x1 + r6 * e, i + 2
+            if ll1:
+                e = y - x[i]
+                rates.append(e * inv_T2)
+                y, i = torch.addcmul(x[i], r1, e), i + 1
+            if ll2:
+                e = y - x[i]
+                rates.append(e * inv_T4)
+                y, i = torch.addcmul(x[i], r3, e), i + 1
+            e = KS * y - x[i]
+            rates.append(e * inv_T6)
+            y = r5 * e if wo else x[i]
+            dz = _stack_broadcast(rates)
+            return dz, y if limits is None else y.clamp(*limits)
+
+        return evaluate
+
+    def state_space(self) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Unlimited linear block ``(A, B, C, D)`` on the single input.
+
+        The equations are linear without the output limits, so the columns are the unlimited
+        equations at the unit vectors: ``A[:, j]``, ``C[:, j]`` at ``z = e_j, u = 0`` and ``B``,
+        ``D`` at ``z = 0, u = 1`` (exact; in the autograd graph of the parameters).
+
+        Returns
+        -------
+        A (..., n, n), B (..., n, 1), C (..., 1, n), D (..., 1, 1) : Tensor
+        """
+        n, batch = self.n_states, self.batch_shape
+        like = self.KS
+        probe = torch.eye(n + 1, n, dtype=like.dtype, device=like.device)
+        probe = probe.reshape(n + 1, *(1,) * len(batch), n)
+        u = torch.zeros(n + 1, dtype=like.dtype, device=like.device)
+        u[n] = 1.0
+        u = u.reshape(n + 1, *(1,) * len(batch))
+        other = torch.zeros_like(u)
+        sig = Signals(**{f: (u if f == self.signal else other) for f in Signals._fields})
+        dz, y = self._evaluator(None)(probe, sig)
+        dz, y = dz.expand(n + 1, *batch, n), y.expand(n + 1, *batch)
+        A = dz[:n].movedim(0, -1)
+        B = dz[n].unsqueeze(-1)
+        C = y[:n].movedim(0, -1).unsqueeze(-2)
+        D = y[n].reshape(*batch, 1, 1)
+        return A, B, C, D
+
+    def linear_block(self, dtype: torch.dtype = torch.float64
+                     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`state_space` with the input as the column of :attr:`signal` among the signals
+        ``(Δω, dΔω/dt)`` (the controller protocol's linear block).
+
+        Returns
+        -------
+        Ac (..., n, n), Bc (..., n, 2), Cc (..., 1, n), Dc (..., 1, 2) : Tensor
+        """
+        A, B, C, D = (m.to(dtype) for m in self.state_space())
+        B2, D2 = _signal_columns(B, D, self.signal)
+        return A, B2, C, D2
+
+    def frequency_response(self, omega: Tensor) -> Tensor:
+        """Complex gain at angular frequencies ``omega`` (n_w,) [rad/s] -> (..., n_w): the
+        product of the blocks as realised (a bypassed block counts as 1, class notes)."""
+        s = 1j * torch.as_tensor(omega, dtype=torch.float64)
+        p = {n: getattr(self, n).detach().to(torch.float64).unsqueeze(-1)
+             for n in IEEEST_PARAMETERS}
+        h = p["KS"] * (s * p["T5"] if self._washout else 1.0) / (1 + s * p["T6"])
+        if self._f1_order:
+            h = h / (1 + s * p["A1"] + (s * s * p["A2"] if self._f1_order == 2 else 0.0))
+        if self._f2:
+            h = h * (1 + s * p["A5"] + s * s * p["A6"]) / (1 + s * p["A3"] + s * s * p["A4"])
+        if self._ll1:
+            h = h * (1 + s * p["T1"]) / (1 + s * p["T2"])
+        if self._ll2:
+            h = h * (1 + s * p["T3"]) / (1 + s * p["T4"])
+        return h
+
+    # -------------------------------------------------------------- persistence
+    def to_dict(self) -> dict[str, object]:
+        """Plain values (lists for batched parameters), limits, trainable and signal for JSON."""
+        out: dict[str, object] = {n: getattr(self, n).detach().tolist()
+                                  for n in IEEEST_PARAMETERS}
+        out.update(limits=limits_to_json(self.limits), trainable=list(self.trainable),
+                   signal=self.signal)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> IEEEST:
+        """Inverse of :meth:`to_dict`.
+
+        ``data`` holds ``A1..A6, T1..T6, KS`` (numbers or nested lists), optionally
+        ``limits`` (a missing key: ANDES's ``(-0.3, 0.3)``; ``None``: no limits),
+        ``trainable`` (missing: the default), ``signal`` and ``type`` (``"IEEEST"``).
+        Anything else raises ``ValueError`` ``"not a valid IEEEST description: ..."`` naming
+        the key.
+        """
+        _check_description(cls, data, IEEEST_PARAMETERS, ("limits", "trainable", "signal"))
+        try:
+            kw = {n: _as_parameter(n, data[n], torch.float64) for n in IEEEST_PARAMETERS}
+            return cls(**kw, limits=data.get("limits", IEEEST_LIMITS),
+                       trainable=data.get("trainable"),
+                       signal=data.get("signal", "domega"))
+        except (TypeError, ValueError) as exc:
+            raise _invalid(cls, exc) from exc

@@ -12,11 +12,19 @@ differential-algebraic model (docs/network.md sections 2-5):
 * the algebraic network equations solved by Newton's method on the real 2n-vector of bus
   voltages, with an analytic Jacobian: to convergence for equilibria and linearisation (where
   one final step with the Jacobian held fixed gives the implicit-function derivative exactly),
-  and a fixed number of warm-started iterations inside a simulation step.
+  and a fixed number of warm-started iterations inside a simulation step;
+* TCSC devices changing their branch's reactance, and controllers connected from named signals
+  to ports (:class:`powersys.signals.Loop`);
+* an angle reference: in a system without an infinite bus the rotor angles are measured in the
+  frame of a reference machine (``reference``, by default the slack generator), whose own angle
+  is then no state, so the system has no spurious zero eigenvalue from the angles' common
+  rotation (Sauer & Pai 1998, §7.9; with ``D = 0`` and no governor the uniform speed mode
+  remains an exact zero: physical, not spurious).
 
 States are named ``"<device>.<state>"`` (``"G1.delta"``, ``"G1.omega"``, ``"G1.Eq_p"``,
-``"G1.exc.v_r"``...; :attr:`GridModel.state_names`, :meth:`GridModel.index`), laid out device
-group by device group. Everything is batched over the operating points of a load flow, in
+``"G1.exc.v_r"``, ``"TCSC1.X"``, ``"G1.exciter.ctrl.x1"``...; :attr:`GridModel.state_names`,
+:meth:`GridModel.index`), laid out device group by device group, then the loops. Everything is
+batched over the operating points of a power flow (and over the controllers' parameters), in
 float32 or float64, and follows the model's device.
 
 Examples
@@ -24,8 +32,8 @@ Examples
 >>> from powersys.cases import two_area
 >>> model = GridModel(two_area())
 >>> op = model.operating_point()
->>> len(model.state_names), model.state_names[:3]
-(24, ('G1.delta', 'G2.delta', 'G3.delta'))
+>>> model.reference, len(model.state_names), model.state_names[:3]
+('G3', 23, ('G1.delta', 'G2.delta', 'G4.delta'))
 """
 
 from __future__ import annotations
@@ -33,13 +41,18 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import torch
 from torch import Tensor
 
 from . import loadflow, ybus
+from .facts import TCSCGroup
+from .farms import FarmGroup
+from .governors import GOVERNOR_GROUPS, GovernorGroup
 from .machines import EXCITER_GROUPS, MACHINE_GROUPS, ExciterGroup, MachineGroup
+from .plant import Signals, prepare_controller
+from .signals import Loop, pade_rates
 from .system import System
 
 __all__ = ["GridModel", "GridOperatingPoint", "NetworkSolveError", "PowerFlow", "power_flow"]
@@ -65,6 +78,10 @@ class PowerFlow:
         generators in proportion to their ratings).
     P_load, Q_load : Tensor, shape (..., n_load)
         The loads' nominal powers this flow was solved with [pu, system base].
+    wind_speed : Tensor, shape (..., n_farm)
+        The farms' wind speeds [m/s].
+    farm_rotors : tuple of dict
+        Each farm's rotor equilibrium at its wind speed (:func:`powersys.wind.equilibrium`).
     """
 
     result: loadflow.LoadFlowResult
@@ -72,6 +89,8 @@ class PowerFlow:
     Q_gen: Tensor
     P_load: Tensor
     Q_load: Tensor
+    wind_speed: Tensor
+    farm_rotors: tuple = ()
 
     @property
     def V(self) -> Tensor:
@@ -98,16 +117,27 @@ class GridOperatingPoint:
     V0 : Tensor, shape (..., n_bus, 2)
         Bus voltages (real and imaginary part, common frame) [pu].
     torque : Tensor, shape (..., n_gen)
-        Mechanical torque of each machine [pu, machine base] (system order of generators).
+        Mechanical torque of each machine at the equilibrium [pu, machine base] (system order
+        of generators; a governed machine's torque then follows its governor).
     efd : Tensor, shape (..., n_gen)
         Field voltage (constant EMF of a classical machine) [pu]; for a machine with an exciter
         the equilibrium value of the exciter's output.
     vref : Tensor, shape (..., n_exc)
         Voltage references of the exciters.
+    pref : Tensor, shape (..., n_gov)
+        Power references of the governors (system order of the governed machines).
     load_V0 : Tensor, shape (..., n_load)
         The power-flow voltage magnitude at each load (the reference of its ZIP laws).
     load_P, load_Q : Tensor, shape (..., n_load)
         The loads' powers at ``load_V0`` [pu, system base].
+    delta_ref : Tensor, shape (...)
+        The reference machine's (constant) rotor angle (zeros without a reference).
+    signal0 : Tensor, shape (..., n_loops)
+        The loops' signals at the equilibrium (their deviations are what the controllers see).
+    farm_V_set : Tensor, shape (..., n_farm)
+        The farms' voltage set points (their buses' power-flow voltages).
+    farm_terms : tuple
+        The farms' wind-speed factors (:func:`powersys.wind.speed_terms`).
     """
 
     model: GridModel
@@ -117,9 +147,14 @@ class GridOperatingPoint:
     torque: Tensor
     efd: Tensor
     vref: Tensor
+    pref: Tensor
     load_V0: Tensor
     load_P: Tensor
     load_Q: Tensor
+    delta_ref: Tensor
+    signal0: Tensor
+    farm_V_set: Tensor
+    farm_terms: tuple = ()
 
     @property
     def batch_shape(self) -> torch.Size:
@@ -154,6 +189,14 @@ class GridModel:
     Parameters
     ----------
     system : System
+    loops : sequence of powersys.signals.Loop
+        Controllers from signals to ports (a PSS on ``"<gen>.exciter"``, a damping controller
+        on a TCSC).
+    reference : str, "auto" or None
+        The generator whose rotor frame measures the angles; ``"auto"`` (default): the slack
+        generator where the system has no infinite bus, none otherwise; None: every angle in
+        the synchronous frame (as ANDES does; the angles' common rotation is then a zero
+        eigenvalue).
     dtype : torch.dtype
         float64 (default) or float32.
     device : torch.device or str, optional
@@ -162,17 +205,27 @@ class GridModel:
     ----------
     state_names : tuple of str
         ``"<device>.<state>"`` for every state, in state-vector order.
-    machines : list of MachineGroup
-        The machine groups (one per machine model present).
-    exciters : list of ExciterGroup
+    machines, exciters, tcscs : list of device groups
+        One group per model type present.
     generator_names : tuple of str
         The generators in system order (the order of ``torque``, ``efd`` and the outputs).
+    exciter_names : tuple of str
+        The generators with an exciter, in the order of the ``u_exc`` input.
+    tcsc_names : tuple of str
+        The TCSC devices, in the order of the ``u_tcsc`` input.
+
+    Raises
+    ------
+    ValueError
+        A loop on an unknown port, or a controller that reads its signal's rate connected to a
+        signal without one (a network signal); an unknown reference generator.
     """
 
     #: Newton iterations of the network solve inside a simulation step (warm started)
     step_iterations = 3
 
-    def __init__(self, system: System, *, dtype: torch.dtype = torch.float64,
+    def __init__(self, system: System, *, loops: Sequence[Loop] = (),
+                 reference: str | None = "auto", dtype: torch.dtype = torch.float64,
                  device: torch.device | str | None = None) -> None:
         if not isinstance(system, System):
             raise TypeError(f"system must be a powersys.system.System, got {type(system).__name__}")
@@ -197,7 +250,7 @@ class GridModel:
                 self.machine_members.append(self._long(members))
         self.exciters: list[ExciterGroup] = []
         self.exciter_members: list[Tensor] = []
-        self.exciter_names: list[str] = []
+        exciter_names: list[str] = []
         for cls, group_cls in EXCITER_GROUPS.items():
             members = [i for i, g in enumerate(gens) if type(g.exciter) is cls]
             if members:
@@ -205,16 +258,96 @@ class GridModel:
                                                [gens[i].exciter for i in members],
                                                dtype=dtype, device=device))
                 self.exciter_members.append(self._long(members))
-                self.exciter_names += [gens[i].name for i in members]
-        self._groups: list = self.machines + self.exciters
-        offsets, names = [], []
-        for grp in self._groups:
-            offsets.append(len(names))
-            names += grp.state_names
-        self._offsets = offsets
-        self.state_names: tuple[str, ...] = tuple(names)
-        self._index = {n: i for i, n in enumerate(names)}
+                exciter_names += [gens[i].name for i in members]
+        self.exciter_names = tuple(exciter_names)
+        self.governors: list[GovernorGroup] = []
+        self.governor_members: list[Tensor] = []
+        for cls, group_cls in GOVERNOR_GROUPS.items():
+            members = [i for i, g in enumerate(gens) if type(g.governor) is cls]
+            if members:
+                self.governors.append(group_cls([f"{gens[i].name}.gov" for i in members],
+                                                [gens[i].governor for i in members],
+                                                dtype=dtype, device=device))
+                self.governor_members.append(self._long(members))
+        self.tcsc_names = tuple(t.name for t in system.tcscs)
+        self.tcscs = ([TCSCGroup(self.tcsc_names, system.tcscs, dtype=dtype, device=device)]
+                      if system.tcscs else [])
+        self.farm_group = (FarmGroup(system.farms, dtype=dtype, device=device)
+                           if system.farms else None)
+        self.farm_bus = self._long([system.bus_index(f.bus) for f in system.farms])
+        self.reference = self._reference(reference)
+        self._groups: list = self.machines + self.exciters + self.governors + self.tcscs
         self._prepare_network()
+        self._prepare_loops(loops)
+        self._layout()
+
+    def _reference(self, reference: str | None) -> str | None:
+        if reference == "auto":
+            if self.system.infinite_buses:
+                return None
+            slack = [g.name for g in self.system.generators if g.control == "slack"]
+            return slack[0] if slack else None
+        if reference is not None and reference not in self.generator_names:
+            raise ValueError(f"reference must be 'auto', None or a generator of the system "
+                             f"{self.generator_names}, got {reference!r}")
+        return reference
+
+    def _layout(self) -> None:
+        """The state vector: every group's states kind-major, the loops', less the reference
+        machine's angle."""
+        full: list[str] = []
+        for grp in self._groups:
+            full += grp.state_names
+        if self.farm_group is not None:
+            full += self.farm_group.state_names
+        for loop in self.loops:
+            full += loop.state_names
+        self._full_names = tuple(full)
+        ref = None if self.reference is None else f"{self.reference}.delta"
+        self._ref_position = None if ref is None else full.index(ref)
+        keep = [i for i, name in enumerate(full) if name != ref]
+        self._keep = self._long(keep)
+        self.state_names: tuple[str, ...] = tuple(full[i] for i in keep)
+        self._index = {n: i for i, n in enumerate(self.state_names)}
+
+    def _prepare_loops(self, loops: Sequence[Loop]) -> None:
+        self.loops = tuple(loops)
+        names = [loop.name for loop in self.loops]
+        if len(set(names)) != len(names):
+            raise ValueError(f"loop names must be unique, got {names}")
+        self._loop_ports = []
+        for loop in self.loops:
+            if not isinstance(loop, Loop):
+                raise TypeError(f"loops must hold powersys.signals.Loop objects, got {loop!r}")
+            if loop.port.endswith(".exciter") and loop.port[:-8] in self.exciter_names:
+                self._loop_ports.append(("exciter", self.exciter_names.index(loop.port[:-8])))
+            elif loop.port in self.tcsc_names:
+                self._loop_ports.append(("tcsc", self.tcsc_names.index(loop.port)))
+            else:
+                ports = [f"{g}.exciter" for g in self.exciter_names] + list(self.tcsc_names)
+                raise ValueError(f"loop {loop.name!r}: unknown port {loop.port!r}; the ports of "
+                                 f"system {self.system.name!r} are {ports}")
+            self._check_signal(loop)
+        self._prepared = [prepare_controller(loop.controller) for loop in self.loops]
+
+    def _check_signal(self, loop: Loop) -> None:
+        sig = loop.signal
+        for attr, kind in (("generator", "generator"), ("a", None), ("b", None),
+                           ("branch", "branch")):
+            name = getattr(sig, attr, None)
+            if name is None:
+                continue
+            if kind == "branch":
+                self.system.branch(name)
+            elif kind == "generator" or type(sig).__name__.startswith("Speed"):
+                self.system.generator(name)
+            else:
+                self.system.bus_index(name)
+        if not sig.has_rate and loop.reads_rate():
+            raise ValueError(f"loop {loop.name!r}: {type(loop.controller).__name__} reads the "
+                             f"rate of its signal, which {type(sig).__name__} does not have "
+                             "(connect it to a speed signal, or use a controller of the signal "
+                             "alone such as a LeadLag)")
 
     # ---- helpers ----------------------------------------------------------------------
     def _real(self, values) -> Tensor:
@@ -231,32 +364,74 @@ class GridModel:
     def n_gen(self) -> int:
         return len(self.generator_names)
 
+    def fastest_time_constant(self) -> tuple[float, str]:
+        """The smallest time constant of the devices [s] and ``"<device>.<parameter>"``
+        naming it (an explicit integrator needs a step well below it; RK4 is stable for
+        ``dt < 2.78 T`` on a mode ``-1/T``)."""
+        best = (float("inf"), "")
+        for grp in self._groups:
+            for f in fields(grp.param_class):
+                if f.name.startswith("T") and isinstance(getattr(grp, f.name, None), Tensor):
+                    values = getattr(grp, f.name)
+                    k = int(torch.argmin(values))
+                    if float(values[k]) < best[0]:
+                        best = (float(values[k]), f"{grp.names[k]}.{f.name}")
+        return best
+
     def index(self, name: str) -> int:
         """Position of state ``name`` in the state vector (``KeyError`` listing a few names)."""
         try:
             return self._index[name]
         except KeyError:
-            raise KeyError(f"no state {name!r}; states are e.g. {self.state_names[:6]}") from None
+            hint = (f" (the angle of the reference machine {self.reference!r} is no state)"
+                    if name == f"{self.reference}.delta" else "")
+            raise KeyError(f"no state {name!r}{hint}; states are e.g. "
+                           f"{self.state_names[:6]}") from None
 
     def indices(self, names: Sequence[str]) -> Tensor:
         """Positions of several states, a LongTensor."""
         return self._long([self.index(n) for n in names])
 
-    def unpack(self, x: Tensor) -> list[dict[str, Tensor]]:
-        """The states of each group by kind, each (..., n_devices of the group)."""
-        out = []
-        for grp, off in zip(self._groups, self._offsets, strict=True):
+    def unpack(self, x: Tensor, delta_ref: Tensor | None = None
+               ) -> tuple[list[dict[str, Tensor]], list[Tensor]]:
+        """The states of each device group by kind, each (..., n_devices of the group), then the
+        farms' block (..., n_farm_states) where the system has farms, and each loop's states
+        (..., n_loop_states); ``delta_ref`` (...) fills in the reference machine's angle."""
+        if self._ref_position is not None:
+            if delta_ref is None:
+                raise ValueError("unpack needs delta_ref with a reference machine")
+            batch = torch.broadcast_shapes(x.shape[:-1], delta_ref.shape)
+            x = x.expand(*batch, x.shape[-1])
+            p = self._ref_position
+            x = torch.cat((x[..., :p], delta_ref.expand(batch)[..., None], x[..., p:]), -1)
+        out, off = [], 0
+        for grp in self._groups:
             block = x[..., off:off + grp.n_states].unflatten(-1, (len(grp.state_kinds), grp.n))
             out.append({k: block[..., i, :] for i, k in enumerate(grp.state_kinds)})
-        return out
+            off += grp.n_states
+        if self.farm_group is not None:
+            out.append(x[..., off:off + self.farm_group.n_states])
+            off += self.farm_group.n_states
+        loops = []
+        for loop in self.loops:
+            n = len(loop.state_names)
+            loops.append(x[..., off:off + n])
+            off += n
+        return out, loops
 
-    def pack(self, states: Sequence[Mapping[str, Tensor]]) -> Tensor:
-        """Inverse of :meth:`unpack` (broadcasting the groups to a common batch shape)."""
+    def pack(self, states: Sequence[Mapping[str, Tensor]],
+             loops: Sequence[Tensor] = ()) -> Tensor:
+        """Inverse of :meth:`unpack` (broadcasting to a common batch shape; the reference
+        machine's angle dropped); the farms' entry is their per-farm state lists."""
         parts = []
-        for grp, s in zip(self._groups, states, strict=True):
+        for grp, s in zip(self._groups, states, strict=False):
             parts += [s[k] for k in grp.state_kinds]
+        if self.farm_group is not None:
+            parts += self.farm_group.join(states[len(self._groups)])
+        parts += list(loops)
         batch = torch.broadcast_shapes(*(p.shape[:-1] for p in parts))
-        return torch.cat([p.expand(*batch, p.shape[-1]) for p in parts], dim=-1)
+        full = torch.cat([p.expand(*batch, p.shape[-1]) for p in parts], dim=-1)
+        return full if self._ref_position is None else full[..., self._keep]
 
     # ---- network ----------------------------------------------------------------------
     def _prepare_network(self) -> None:
@@ -271,6 +446,11 @@ class GridModel:
         self.br_tap = self._real([getattr(b, "tap", 1.0) for b in br])
         self.br_shift = self._real([math.radians(getattr(b, "shift_deg", 0.0)) for b in br])
         self.br_status = self._real([float(b.in_service) for b in br])
+        self.tcsc_branch = self._long([self.branch_names.index(t.branch) for t in sys.tcscs])
+        f, t = self.br_from[self.tcsc_branch], self.br_to[self.tcsc_branch]
+        n = self.n_bus
+        self._tcsc_flat = torch.cat([f * n + f, f * n + t, t * n + f, t * n + t])
+        self._Y_static: tuple[Tensor | None, Tensor | None] = (None, None)
         g = [0.0] * self.n_bus
         bsh = [0.0] * self.n_bus
         for s in sys.shunts:
@@ -291,10 +471,24 @@ class GridModel:
         fixed[self.inf_bus] = True
         self.fixed_bus = fixed
 
+    def branch_reactance(self, X_tcsc: Tensor | None = None) -> Tensor:
+        """The branch reactances (..., n_branch) with the TCSCs' ``X`` (..., n_tcsc) in series
+        (default: their steady ``X_0``)."""
+        if not self.tcscs:
+            return self.br_x
+        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
+        batch = X.shape[:-1]
+        return self.br_x.expand(*batch, len(self.branch_names)).index_add(
+            -1, self.tcsc_branch, -X)
+
     def admittance(self, *, status: Tensor | None = None, fault: Tensor | None = None,
-                   op: GridOperatingPoint | None = None,
-                   load_scale: Tensor | None = None) -> Tensor:
+                   op: GridOperatingPoint | None = None, load_scale: Tensor | None = None,
+                   X_tcsc: Tensor | None = None) -> Tensor:
         """The bus admittance matrix, complex (..., n_bus, n_bus).
+
+        The branches without a TCSC and the shunts are assembled once per branch status
+        (:func:`powersys.ybus.build_ybus`, validated); the TCSC branches, the loads' impedance
+        shares and the fault shunts are added to it at every call.
 
         Parameters
         ----------
@@ -308,23 +502,64 @@ class GridModel:
             flow's network).
         load_scale : Tensor, shape (..., n_load), optional
             Multiplies each load (a load step).
+        X_tcsc : Tensor, shape (..., n_tcsc), optional
+            The TCSCs' reactances (default their ``X_0``).
         """
-        g, b = self.shunt_g, self.shunt_b
+        Y = self._static_admittance(status)
+        n = self.n_bus
+        diag = torch.arange(n, device=self.device) * (n + 1)
         if op is not None and len(self.system.loads):
             inv = op.load_V0.reciprocal() ** 2
             if load_scale is not None:
                 inv = inv * load_scale
-            gz = torch.zeros(*inv.shape[:-1], self.n_bus, dtype=self.dtype, device=self.device)
-            bz = torch.zeros_like(gz)
-            gz = gz.index_add(-1, self.load_bus, op.load_P * self.load_pmix[:, 0] * inv)
-            bz = bz.index_add(-1, self.load_bus, -op.load_Q * self.load_qmix[:, 0] * inv)
-            g, b = g + gz, b + bz  # consumption: a shunt admittance P/V0^2 - j Q/V0^2
-        Y = ybus.build_ybus(self.n_bus, self.br_from, self.br_to, self.br_r, self.br_x,
-                            self.br_b, self.br_tap, self.br_shift,
-                            self.br_status if status is None else status, shunt_g=g, shunt_b=b)
+            # consumption: a shunt admittance (P z_p - j Q z_q) / V0^2 at each load's bus
+            y = torch.complex(op.load_P * self.load_pmix[:, 0] * inv,
+                              -op.load_Q * self.load_qmix[:, 0] * inv)
+            Y = self._add_flat(Y, diag[self.load_bus], y)
+        if self.tcscs:
+            Y = self._add_flat(Y, self._tcsc_flat, self._tcsc_stamps(X_tcsc, status))
         if fault is not None:
-            Y = Y + torch.diag_embed(fault)
+            Y = self._add_flat(Y, diag, fault)
         return Y
+
+    def _static_admittance(self, status: Tensor | None) -> Tensor:
+        """The branches without a TCSC and the shunts (cached for the last ``status`` object,
+        which a simulation keeps between its events; statuses are never changed in place)."""
+        cached_status, cached = self._Y_static
+        if cached is not None and status is cached_status:
+            return cached
+        st = self.br_status if status is None else status
+        if self.tcscs:
+            st = st.index_fill(-1, self.tcsc_branch, 0.0)
+        Y = ybus.build_ybus(self.n_bus, self.br_from, self.br_to, self.br_r, self.br_x,
+                            self.br_b, self.br_tap, self.br_shift, st, shunt_g=self.shunt_g,
+                            shunt_b=self.shunt_b)
+        self._Y_static = (status, Y)
+        return Y
+
+    def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None) -> Tensor:
+        """The four π admittances of every TCSC branch, (..., 4 n_tcsc) in the order of
+        ``_tcsc_flat`` (the branch's reactance ``x - X``)."""
+        k = self.tcsc_branch
+        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
+        r, x = self.br_r[k], self.br_x[k] - X
+        z2 = r * r + x * x
+        y_s = torch.complex(r / z2, -x / z2)
+        y_tt = y_s + torch.complex(torch.zeros_like(self.br_b[k]), self.br_b[k] / 2)
+        tap = self.br_tap[k]
+        rot = torch.polar(torch.ones_like(tap), self.br_shift[k])
+        y_ff, y_ft, y_tf = y_tt / (tap * tap), -y_s * rot / tap, -y_s * rot.conj() / tap
+        st = self.br_status[k] if status is None else status[..., k]
+        return torch.cat(torch.broadcast_tensors(*(y * st for y in (y_ff, y_ft, y_tf, y_tt))), -1)
+
+    @staticmethod
+    def _add_flat(Y: Tensor, flat: Tensor, values: Tensor) -> Tensor:
+        """``Y`` (..., n, n) with ``values`` (..., m) added at the flat positions ``flat``."""
+        n = Y.shape[-1]
+        batch = torch.broadcast_shapes(Y.shape[:-2], values.shape[:-1])
+        Yf = Y.expand(*batch, n, n).reshape(*batch, n * n)
+        values = values.to(Y.dtype).expand(*batch, values.shape[-1])
+        return Yf.index_add(-1, flat, values).reshape(*batch, n, n)
 
     def _network(self, Y: Tensor) -> _Network:
         """The real block form of ``Y`` with identity rows at the infinite buses."""
@@ -403,20 +638,26 @@ class GridModel:
             data.append((T, Zi, Ed, Eq))
         return I_src, Y_g, data
 
-    def _residual_and_jacobian(self, v, net: _Network, I_src, Y_g, loads: _Loads | None):
-        """F(v) (..., n, 2) and dF/dv (..., n, 2, n, 2) of the network equations."""
+    def _residual_and_jacobian(self, v, net: _Network, I_src, Y_g, injections):
+        """F(v) (..., n, 2) and dF/dv (..., n, 2, n, 2) of the network equations.
+
+        ``injections``: the nonlinear injections, ``(bus index (m,), fn)`` pairs with
+        ``fn(v at those buses (..., m, 2)) -> (current injected (..., m, 2), its derivative
+        (..., m, 2, 2))`` (the loads' with a minus sign, the farms')."""
         n = self.n_bus
         free = (~self.fixed_bus)[:, None].to(v.dtype)
         Yb = torch.zeros(*Y_g.shape[:-3], n, 2, 2, dtype=v.dtype, device=v.device)
         Yb = Yb.index_add(-3, self.gen_bus, Y_g)
         Ib = torch.zeros(*I_src.shape[:-2], n, 2, dtype=v.dtype, device=v.device)
         Ib = Ib.index_add(-2, self.gen_bus, I_src)
-        if loads is not None and loads.c:
-            I_l, J_l = self._load_current(v[..., loads.bus, :], loads, True)
-            Yb = Yb.index_add(-3, loads.bus, J_l)
-            Ib = Ib.index_add(-2, loads.bus, -I_l + (J_l @ v[..., loads.bus, :, None])[..., 0])
+        for bus, fn in injections:
+            vb = v[..., bus, :]
+            I_i, J_i = fn(vb)
+            # F = (L + Y_g) v - I_src - I(v); linearised about v: -J_i in the Jacobian
+            Yb = Yb.index_add(-3, bus, -J_i)
+            Ib = Ib.index_add(-2, bus, I_i - (J_i @ vb[..., None])[..., 0])
         Yb = Yb * free[..., None]
-        # F = L v + Yb v - Ib_linearised - v_fixed; with the load linearised around v
+        # F = L v + Yb v - Ib_linearised - v_fixed, with the injections linearised around v
         eye = torch.eye(n, dtype=v.dtype, device=v.device)
         J = net.L + Yb[..., :, :, None, :] * eye[:, None, :, None]
         Jv = (J.flatten(-4, -3).flatten(-2, -1) @ v.flatten(-2, -1)[..., None])[..., 0]
@@ -424,7 +665,7 @@ class GridModel:
         return F, J
 
     def solve_network(self, v0: Tensor, net: _Network, I_src: Tensor, Y_g: Tensor,
-                      loads: _Loads | None, *, iterations: int | None = None,
+                      injections: Sequence = (), *, iterations: int | None = None,
                       tol: float | None = None, max_iter: int = 30) -> Tensor:
         """Bus voltages (..., n_bus, 2) solving the network equations.
 
@@ -435,7 +676,7 @@ class GridModel:
         derivative of the solution (the implicit function theorem).
         """
         def step(v, detach_jacobian=False):
-            F, J = self._residual_and_jacobian(v, net, I_src, Y_g, loads)
+            F, J = self._residual_and_jacobian(v, net, I_src, Y_g, injections)
             Jm = J.flatten(-4, -3).flatten(-2, -1)
             if detach_jacobian:
                 Jm = Jm.detach()
@@ -463,10 +704,11 @@ class GridModel:
         return v
 
     # ---- state equations --------------------------------------------------------------
-    def rates(self, x: Tensor, op: GridOperatingPoint, *, v_guess: Tensor, Y: Tensor | None = None,
-              torque_offset: Tensor | None = None, u_exc: Tensor | None = None,
-              iterations: int | None = None, load_scale: Tensor | None = None,
-              ) -> tuple[Tensor, dict[str, Tensor]]:
+    def rates(self, x: Tensor, op: GridOperatingPoint, *, v_guess: Tensor,
+              status: Tensor | None = None, fault: Tensor | None = None,
+              load_scale: Tensor | None = None, torque_offset: Tensor | None = None,
+              u_exc: Tensor | None = None, u_tcsc: Tensor | None = None,
+              iterations: int | None = None) -> tuple[Tensor, dict[str, Tensor]]:
         """State derivatives at ``x``.
 
         Parameters
@@ -476,45 +718,82 @@ class GridModel:
             Fixes the torques, references, loads' reference voltages.
         v_guess : Tensor, shape (..., n_bus, 2)
             Start of the network solve (the last solution).
-        Y : Tensor, complex (..., n_bus, n_bus), optional
-            The admittance matrix of the current topology (default: the pre-disturbance one,
-            loads included).
+        status, fault, load_scale
+            The network in force (:meth:`admittance`); default the pre-disturbance one.
         torque_offset : Tensor, shape (..., n_gen), optional
             Added to each machine's mechanical torque [pu, machine base].
         u_exc : Tensor, shape (..., n_exc), optional
-            Added to each exciter's voltage error (a stabilising signal).
+            Added to each exciter's voltage error (besides the loops' outputs).
+        u_tcsc : Tensor, shape (..., n_tcsc), optional
+            Added to each TCSC's control input (besides the loops' outputs).
         iterations : int, optional
             Fixed Newton iterations (simulation); None: solve to convergence (linearisation).
-        load_scale : Tensor, shape (..., n_load), optional
-            Multiplies the nonlinear load shares (a load step).
 
         Returns
         -------
         dx : Tensor, shape (..., n_states)
         aux : dict
             ``"v"`` bus voltages (..., n_bus, 2), ``"Pe"`` electrical power (..., n_gen)
-            [pu, machine base], ``"Vt"`` terminal voltages (..., n_gen), ``"efd"`` (..., n_gen).
+            [pu, machine base], ``"Vt"`` terminal voltages (..., n_gen), ``"efd"`` (..., n_gen),
+            ``"signals"`` the loops' signals (..., n_loops) and ``"u"`` their outputs.
         """
-        groups = self.unpack(x)
-        m_states, e_states = groups[:len(self.machines)], groups[len(self.machines):]
-        # the field voltages: each exciter's output is a function of its own states
-        batch = torch.broadcast_shapes(x.shape[:-1], op.efd.shape[:-1])
+        groups, loop_states = self.unpack(x, op.delta_ref)
+        n_m, n_e = len(self.machines), len(self.exciters)
+        n_g, n_t = len(self.governors), len(self.tcscs)
+        m_states, e_states = groups[:n_m], groups[n_m:n_m + n_e]
+        g_states = groups[n_m + n_e:n_m + n_e + n_g]
+        t_states = groups[n_m + n_e + n_g:n_m + n_e + n_g + n_t]
+        farm_block = groups[n_m + n_e + n_g + n_t] if self.farm_group is not None else None
+        # the field voltages and series reactances: functions of their devices' states
+        batch = torch.broadcast_shapes(loop_states[0].shape[:-1] if loop_states else
+                                       m_states[0]["delta"].shape[:-1], op.efd.shape[:-1])
         efd = op.efd.expand(*batch, self.n_gen)
         for grp, members, s in zip(self.exciters, self.exciter_members, e_states, strict=True):
-            out = grp.output(s)
-            efd = efd.index_copy(-1, members, out.expand(*batch, grp.n))
+            efd = efd.index_copy(-1, members, grp.output(s).expand(*batch, grp.n))
+        X_tcsc = self.tcscs[0].output(t_states[0]) if self.tcscs else None
         I_src, Y_g, data = self._generator_terms(m_states, efd)
-        Y = self.admittance(op=op) if Y is None else Y
+        Y = self.admittance(status=status, fault=fault, op=op, load_scale=load_scale,
+                            X_tcsc=X_tcsc)
         net = self._network(Y)
+        injections = []
         loads = self._loads(op) if len(self.system.loads) else None
-        if loads is not None and load_scale is not None:
-            loads.c = {k: (cr * load_scale, ci * load_scale) for k, (cr, ci) in loads.c.items()}
-        v = self.solve_network(v_guess, net, I_src, Y_g, loads, iterations=iterations)
+        if loads is not None and loads.c:
+            if load_scale is not None:
+                loads.c = {k: (cr * load_scale, ci * load_scale)
+                           for k, (cr, ci) in loads.c.items()}
+
+            def load_injection(vb, loads=loads):
+                I_l, J_l = self._load_current(vb, loads, True)
+                return -I_l, -J_l
+
+            injections.append((loads.bus, load_injection))
+        if self.farm_group is not None:
+            f_states = self.farm_group.split(farm_block)
+            f_currents = self.farm_group.currents(f_states, op.farm_terms)
+            injections.append((self.farm_bus, lambda vb: self.farm_group.injection(
+                vb, f_currents)))
+        if iterations is not None and not injections:
+            iterations = 1  # a linear network: one Newton step is its exact solution
+        v = self.solve_network(v_guess, net, I_src, Y_g, injections, iterations=iterations)
         Vg = v[..., self.gen_bus, :]
         Vt = torch.linalg.vector_norm(Vg, dim=-1)
         rates: list[dict[str, Tensor]] = []
         Pe_all = torch.zeros_like(Vt)
-        torque = op.torque if torque_offset is None else op.torque + torque_offset
+        omega = torch.zeros_like(Vt)
+        omega_dot = torch.zeros_like(Vt)
+        torque = op.torque.expand_as(Vt)
+        if self.governors:
+            speed = torch.zeros_like(Vt)
+            for grp, members, s in zip(self.machines, self.machine_members, m_states,
+                                       strict=True):
+                speed = speed.index_copy(-1, members, s["omega"].expand(Vt[..., members].shape))
+            for grp, members, s in zip(self.governors, self.governor_members, g_states,
+                                       strict=True):
+                tm = grp.output(s, speed[..., members])
+                torque = torque.index_copy(-1, members, tm.expand(Vt[..., members].shape))
+        if torque_offset is not None:
+            torque = torque + torque_offset
+        ref = None if self.reference is None else self._ref_speed(m_states)
         for grp, members, s, (T, Zi, Ed, Eq) in zip(self.machines, self.machine_members,
                                                     m_states, data, strict=True):
             vdq = (T @ Vg[..., members, :, None])[..., 0]
@@ -523,28 +802,94 @@ class GridModel:
             Id, Iq = Idq[..., 0], Idq[..., 1]
             Pe = vd * Id + vq * Iq
             te = Pe + grp.Ra * (Id * Id + Iq * Iq)
-            r = grp.rotor_rates(s, torque[..., members], te, self.omega_b)
+            r = grp.rotor_rates(s, torque[..., members], te, self.omega_b, ref)
             r.update(grp.electrical_rates(s, Id, Iq, efd[..., members]))
             rates.append(r)
-            Pe_all = Pe_all.index_copy(-1, members, Pe.expand_as(Vt[..., members]))
+            shape = Vt[..., members].shape
+            Pe_all = Pe_all.index_copy(-1, members, Pe.expand(shape))
+            omega = omega.index_copy(-1, members, s["omega"].expand(shape))
+            omega_dot = omega_dot.index_copy(-1, members, r["omega"].expand(shape))
+        # the loops: signal -> delay -> controller -> port
+        u_e = None if u_exc is None else u_exc.expand(*batch, len(self.exciter_names))
+        u_t = None if u_tcsc is None else u_tcsc.expand(*batch, len(self.tcsc_names))
+        meas = _Measurements(self, v, omega, omega_dot, status, X_tcsc)
+        loop_rates, signals, outputs = [], [], []
+        for k, (loop, fn, z) in enumerate(zip(self.loops, self._prepared, loop_states,
+                                              strict=True)):
+            value, rate = loop.signal.evaluate(meas)
+            value = value - op.signal0[..., k]
+            signals.append(value)
+            dz_delay = []
+            if loop.n_delay:
+                d1, d2, value, rate = pade_rates(z[..., 0], z[..., 1], value, rate,
+                                                 loop.signal.delay)
+                dz_delay = [d1[..., None], d2[..., None]]
+                z = z[..., 2:]
+            if rate is None:
+                rate = torch.zeros_like(value)
+            dz, u = fn(z, Signals(value, rate))
+            outputs.append(u)
+            pieces = [*dz_delay, dz]
+            shape = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
+            loop_rates.append(torch.cat([p.expand(*shape, p.shape[-1]) for p in pieces], -1))
+            kind, i = self._loop_ports[k]
+            if kind == "exciter":
+                add = torch.zeros(*batch, len(self.exciter_names), dtype=self.dtype,
+                                  device=self.device)
+                add = add.index_add(-1, self._long([i]), u.expand(batch)[..., None])
+                u_e = add if u_e is None else u_e + add
+            else:
+                add = torch.zeros(*batch, len(self.tcsc_names), dtype=self.dtype,
+                                  device=self.device)
+                add = add.index_add(-1, self._long([i]), u.expand(batch)[..., None])
+                u_t = add if u_t is None else u_t + add
         col = 0
         for grp, members, s, in zip(self.exciters, self.exciter_members, e_states, strict=True):
-            u = None if u_exc is None else u_exc[..., col:col + grp.n]
+            u = None if u_e is None else u_e[..., col:col + grp.n]
             vref = op.vref[..., col:col + grp.n]
             rates.append(grp.rates(s, Vt[..., members], vref, u))
             col += grp.n
+        col = 0
+        for grp, members, s in zip(self.governors, self.governor_members, g_states,
+                                   strict=True):
+            rates.append(grp.rates(s, omega[..., members], op.pref[..., col:col + grp.n]))
+            col += grp.n
+        for grp, s in zip(self.tcscs, t_states, strict=True):
+            rates.append(grp.rates(s, u_t))
         aux = {"v": v, "Pe": Pe_all, "Vt": Vt, "efd": efd}
-        return self.pack(rates), aux
+        if self.farm_group is not None:
+            f_rates, P_f, Q_f = self.farm_group.rates(f_states, f_currents,
+                                                     v[..., self.farm_bus, :], op.farm_V_set,
+                                                     op.farm_terms)
+            rates.append(f_rates)
+            aux["P_farm"], aux["Q_farm"] = P_f, Q_f
+        if self.loops:
+            aux["signals"] = torch.stack(torch.broadcast_tensors(*signals), -1)
+            aux["u"] = torch.stack(torch.broadcast_tensors(*outputs), -1)
+        return self.pack(rates, loop_rates), aux
+
+    def _ref_speed(self, m_states) -> Tensor:
+        """The reference machine's speed (...)."""
+        for grp, s in zip(self.machines, m_states, strict=True):
+            if self.reference in grp.names:
+                return s["omega"][..., grp.names.index(self.reference)]
+        raise AssertionError("the reference machine is in no group")  # pragma: no cover
+
+    def signals(self, x: Tensor, op: GridOperatingPoint, **kwargs) -> Tensor:
+        """The loops' signal deviations (..., n_loops) at ``x`` (keywords as :meth:`rates`)."""
+        _, aux = self.rates(x, op, v_guess=kwargs.pop("v_guess", op.V0), **kwargs)
+        return aux.get("signals", x.new_zeros(*x.shape[:-1], 0))
 
     # ---- power flow -------------------------------------------------------------------
     def power_flow(self, *, P_gen: Tensor | None = None, V_gen: Tensor | None = None,
-                   load_scale: Tensor | None = None, tol: float | None = None,
-                   max_iter: int = 30) -> PowerFlow:
+                   load_scale: Tensor | None = None, wind_speed: Tensor | None = None,
+                   tol: float | None = None, max_iter: int = 30) -> PowerFlow:
         """The system's power flow (Newton-Raphson, :func:`powersys.loadflow.newton_raphson`).
 
         Buses: slack where a slack generator or an infinite bus is, PV where a PV generator is,
-        PQ elsewhere; the loads at their nominal ``P + j Q`` (constant power), the PV
-        generators within their reactive limits (PV-PQ switching).
+        PQ elsewhere; the loads at their nominal ``P + j Q`` (constant power), the farms at
+        their steady output at their wind speed (its reactive part the farm's set point), the
+        PV generators within their reactive limits (PV-PQ switching).
 
         Parameters
         ----------
@@ -553,6 +898,8 @@ class GridModel:
             the system's. A leading batch shape solves many operating points at once.
         load_scale : Tensor, shape (..., n_load), optional
             Multiplies each load's ``P`` and ``Q``.
+        wind_speed : Tensor, shape (..., n_farm), optional
+            The farms' wind speeds [m/s] (default: each site's ``wind_speed``).
         tol, max_iter
             As in :func:`~powersys.loadflow.newton_raphson` (default tol: 1e-12 in float64).
 
@@ -574,12 +921,16 @@ class GridModel:
             V_gen = self._real([g.V for g in gens])
         if load_scale is None:
             load_scale = torch.ones(len(sys.loads), dtype=dt, device=dev)
+        if wind_speed is None:
+            wind_speed = self._real([f.wind_speed for f in sys.farms])
         for name, value, size in (("P_gen", P_gen, self.n_gen), ("V_gen", V_gen, self.n_gen),
-                                  ("load_scale", load_scale, len(sys.loads))):
+                                  ("load_scale", load_scale, len(sys.loads)),
+                                  ("wind_speed", wind_speed, len(sys.farms))):
             if not isinstance(value, Tensor) or value.shape[-1:] != (size,):
                 raise ValueError(f"{name} must be a tensor (..., {size}), got "
                                  f"{getattr(value, 'shape', type(value).__name__)}")
-        batch = torch.broadcast_shapes(P_gen.shape[:-1], V_gen.shape[:-1], load_scale.shape[:-1])
+        batch = torch.broadcast_shapes(P_gen.shape[:-1], V_gen.shape[:-1], load_scale.shape[:-1],
+                                       wind_speed.shape[:-1])
         types = [loadflow.PQ] * n
         theta = [0.0] * n
         V_fix = [1.0] * n
@@ -603,6 +954,12 @@ class GridModel:
         P_load = zeros.index_add(-1, self.load_bus, P_each)
         Q_load = zeros.index_add(-1, self.load_bus, Q_each)
         Q_spec = zeros.index_add(-1, self.gen_bus, Q_fixed.expand(*batch, self.n_gen)) - Q_load
+        wind_speed = wind_speed.expand(*batch, len(sys.farms))
+        rotors: list = []
+        if self.farm_group is not None:
+            P_f, Q_f, rotors = self.farm_group.steady_output(wind_speed)
+            P_spec = P_spec.index_add(-1, self.farm_bus, P_f)
+            Q_spec = Q_spec.index_add(-1, self.farm_bus, Q_f)
         inf = math.inf
         q_min, q_max = [0.0] * n, [0.0] * n
         for g in gens:
@@ -611,7 +968,7 @@ class GridModel:
                 q_min[i] += -inf if g.Q_min is None else g.Q_min
                 q_max[i] += inf if g.Q_max is None else g.Q_max
         limited = any(math.isfinite(q) for q in q_min + q_max)
-        Y = self.admittance()
+        Y = self.admittance()  # the TCSCs at their X_0
         try:
             result = loadflow.newton_raphson(
                 Y, self._long(types), P_spec - P_load, Q_spec, V_spec, self._real(theta),
@@ -630,9 +987,13 @@ class GridModel:
         # each generator's share of its bus's generation (injection plus load)
         share = torch.zeros(n, dtype=dt, device=dev).index_add(0, self.gen_bus, self.gen_scale)
         weight = self.gen_scale / share[self.gen_bus]
-        P_gen_out = (result.P + P_load)[..., self.gen_bus] * weight
-        Q_gen_out = (result.Q + Q_load)[..., self.gen_bus] * weight
-        return PowerFlow(result, P_gen_out, Q_gen_out, P_each, Q_each)
+        P_bus, Q_bus = result.P + P_load, result.Q + Q_load
+        if self.farm_group is not None:
+            P_bus = P_bus.index_add(-1, self.farm_bus, -P_f)
+            Q_bus = Q_bus.index_add(-1, self.farm_bus, -Q_f)
+        P_gen_out = P_bus[..., self.gen_bus] * weight
+        Q_gen_out = Q_bus[..., self.gen_bus] * weight
+        return PowerFlow(result, P_gen_out, Q_gen_out, P_each, Q_each, wind_speed, tuple(rotors))
 
     # ---- equilibrium ------------------------------------------------------------------
     def operating_point(self, flow: PowerFlow | None = None) -> GridOperatingPoint:
@@ -673,15 +1034,39 @@ class GridModel:
             vrefs.append(vref)
         vref = (torch.cat(vrefs, -1) if vrefs
                 else torch.zeros(*batch, 0, dtype=self.dtype, device=self.device))
-        x0 = self.pack(m_states + e_states)
+        g_states, prefs = [], []
+        for grp, members in zip(self.governors, self.governor_members, strict=True):
+            states, pref = grp.init(torque[..., members])
+            g_states.append(states)
+            prefs.append(pref)
+        pref = (torch.cat(prefs, -1) if prefs
+                else torch.zeros(*batch, 0, dtype=self.dtype, device=self.device))
+        t_states = [{k: v.expand(*batch, grp.n) for k, v in grp.init().items()}
+                    for grp in self.tcscs]
+        loop_states = [torch.zeros(*batch, len(loop.state_names), dtype=self.dtype,
+                                   device=self.device) for loop in self.loops]
+        delta_ref = torch.zeros(batch, dtype=self.dtype, device=self.device)
+        for grp, states in zip(self.machines, m_states, strict=True):
+            if self.reference in grp.names:
+                delta_ref = states["delta"][..., grp.names.index(self.reference)]
+        farm_part, farm_V_set, farm_terms = [], V[..., self.farm_bus], ()
+        if self.farm_group is not None:
+            f_states, farm_V_set, farm_terms = self.farm_group.init(
+                list(flow.farm_rotors), V[..., self.farm_bus], flow.wind_speed)
+            farm_part = [f_states]
+        x0 = self.pack(m_states + e_states + g_states + t_states + farm_part, loop_states)
         load_V0 = V[..., self.load_bus]
         v0 = torch.stack((Vc.real, Vc.imag), -1)
-        op = GridOperatingPoint(self, flow, x0, v0, torque, efd, vref, load_V0, flow.P_load,
-                                flow.Q_load)
+        no_signals = torch.zeros(*batch, len(self.loops), dtype=self.dtype, device=self.device)
+        op = GridOperatingPoint(self, flow, x0, v0, torque, efd, vref, pref, load_V0,
+                                flow.P_load, flow.Q_load, delta_ref, no_signals, farm_V_set,
+                                tuple(farm_terms))
+        if self.loops:  # the signals' equilibrium values, from which the controllers see changes
+            op = replace(op, signal0=self.signals(x0, op).detach())
         dx, _ = self.rates(x0, op, v_guess=v0)
-        worst = float(dx.abs().amax()) if dx.numel() else 0.0
+        worst = float(dx.detach().abs().amax()) if dx.numel() else 0.0
         if worst > (1e-8 if self.dtype == torch.float64 else 1e-3):
-            k = int(dx.abs().reshape(-1, self.n_states).amax(0).argmax())
+            k = int(dx.detach().abs().reshape(-1, self.n_states).amax(0).argmax())
             raise ValueError(f"initialisation left a state derivative of {worst:.3g} "
                              f"(state {self.state_names[k]!r}): the model is inconsistent")
         return op
@@ -705,3 +1090,35 @@ def power_flow(system: System, **kwargs) -> PowerFlow:
     ``dtype`` and ``device``)."""
     options = {k: kwargs.pop(k) for k in ("dtype", "device") if k in kwargs}
     return GridModel(system, **options).power_flow(**kwargs)
+
+
+class _Measurements:
+    """What the signals read: machine speeds and their rates, bus voltages, branch currents."""
+
+    def __init__(self, model: GridModel, v: Tensor, omega: Tensor, omega_dot: Tensor,
+                 status: Tensor | None, X_tcsc: Tensor | None) -> None:
+        self.model, self.v, self.omega, self.omega_dot = model, v, omega, omega_dot
+        self.status, self.X_tcsc = status, X_tcsc
+
+    def generator(self, name: str) -> int:
+        return self.model.generator_names.index(name)
+
+    def bus_voltage(self, bus: str) -> Tensor:
+        return self.v[..., self.model.system.bus_index(bus), :]
+
+    def branch_end(self, branch: str, end: str) -> tuple[Tensor, Tensor]:
+        """The voltage and the current entering the branch at ``end``, each (..., 2)."""
+        m = self.model
+        k = m.branch_names.index(branch)
+        x = m.branch_reactance(self.X_tcsc)[..., k:k + 1]
+        y_ff, y_ft, y_tf, y_tt = (y[..., 0] for y in ybus.branch_admittances(
+            m.br_r[k:k + 1], x, m.br_b[k:k + 1], m.br_tap[k:k + 1], m.br_shift[k:k + 1]))
+        status = m.br_status[k] if self.status is None else self.status[..., k]
+        i, j = int(m.br_from[k]), int(m.br_to[k])
+        vf = torch.complex(self.v[..., i, 0], self.v[..., i, 1])
+        vt = torch.complex(self.v[..., j, 0], self.v[..., j, 1])
+        if end == "from":
+            current, V = (y_ff * vf + y_ft * vt) * status, self.v[..., i, :]
+        else:
+            current, V = (y_tf * vf + y_tt * vt) * status, self.v[..., j, :]
+        return V, torch.stack((current.real, current.imag), -1)

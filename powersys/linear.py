@@ -170,10 +170,11 @@ def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> L
     Returns
     -------
     LinearModel
-        ``A`` (..., n, n) with ``state_names`` the model's; inputs ``"<gen>.u_exc"`` (each
-        exciter's stabilising input, where a PSS adds its output) and ``"<gen>.torque"`` (each
-        machine's mechanical torque [pu, machine base]); outputs the machine speeds
-        ``"<gen>.omega"``.
+        ``A`` (..., n, n) with ``state_names`` the model's (its loops closed); inputs
+        ``"<gen>.u_exc"`` (each exciter's stabilising input, where a PSS adds its output),
+        ``"<tcsc>.u_tcsc"`` (each TCSC's control input) and ``"<gen>.torque"`` (each machine's
+        mechanical torque [pu, machine base]), additive to what the loops drive; outputs the
+        machine speeds ``"<gen>.omega"``.
 
     Examples
     --------
@@ -181,20 +182,22 @@ def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> L
     >>> from powersys.grid import GridModel
     >>> lin = linearize_system(GridModel(two_area()).operating_point())
     >>> lin.A.shape, lin.input_names[0], lin.output_names[0]
-    (torch.Size([24, 24]), 'G1.torque', 'G1.omega')
+    (torch.Size([23, 23]), 'G1.torque', 'G1.omega')
     """
     if not isinstance(op, GridOperatingPoint):
         raise TypeError(f"op must be a powersys.grid.GridOperatingPoint (from "
                         f"GridModel.operating_point()), got {type(op).__name__}")
     model = op.model
-    n, n_exc, n_gen = model.n_states, len(model.exciter_names), model.n_gen
+    n, n_gen = model.n_states, model.n_gen
+    n_exc, n_tcsc = len(model.exciter_names), len(model.tcsc_names)
     x0 = op.x0.detach()
     batch = x0.shape[:-1]
-    z0 = torch.cat((x0, x0.new_zeros(*batch, n_exc + n_gen)), -1)
+    z0 = torch.cat((x0, x0.new_zeros(*batch, n_exc + n_tcsc + n_gen)), -1)
+    cuts = (n, n + n_exc, n + n_exc + n_tcsc)
 
     def rhs(z):
-        dx, _ = model.rates(z[..., :n], op, v_guess=op.V0, u_exc=z[..., n:n + n_exc],
-                            torque_offset=z[..., n + n_exc:])
+        dx, _ = model.rates(z[..., :n], op, v_guess=op.V0, u_exc=z[..., cuts[0]:cuts[1]],
+                            u_tcsc=z[..., cuts[1]:cuts[2]], torque_offset=z[..., cuts[2]:])
         return dx
 
     J = jacobian(rhs, z0, create_graph=create_graph)
@@ -202,8 +205,9 @@ def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> L
     omega = model.indices([f"{g}.omega" for g in model.generator_names])
     C = x0.new_zeros(*batch, n_gen, n)
     C[..., torch.arange(n_gen), omega] = 1.0
-    D = x0.new_zeros(*batch, n_gen, n_exc + n_gen)
+    D = x0.new_zeros(*batch, n_gen, B.shape[-1])
     inputs = (tuple(f"{g}.u_exc" for g in model.exciter_names)
+              + tuple(f"{t}.u_tcsc" for t in model.tcsc_names)
               + tuple(f"{g}.torque" for g in model.generator_names))
     return LinearModel(A=A, B=B, C=C, D=D, state_names=model.state_names, x0=x0,
                        input_names=inputs,

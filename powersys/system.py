@@ -38,8 +38,11 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar
 
+from .governors import GOVERNOR_MODELS, TGOV1
 from .params import (
     ParameterTypeError,
+    SCIGFarm,
+    WindFarm,
     _require_nonnegative,
     _require_positive,
     _Validated,
@@ -51,7 +54,8 @@ __all__ = [
     "Bus", "Line", "Transformer", "Shunt", "Load", "InfiniteBus",
     "ClassicalMachine", "OneAxisMachine", "GENROU", "MACHINE_MODELS",
     "StaticExciter", "SEXS", "EXST1", "EXCITER_MODELS",
-    "Generator", "System", "SystemError_",
+    "Generator", "TGOV1", "GOVERNOR_MODELS", "TCSCDevice", "FarmSite", "FARM_MODELS", "System",
+    "SystemError_",
 ]
 
 #: Generator control modes in the power flow.
@@ -386,7 +390,8 @@ class Generator(_Validated):
 
     ``control``: ``"PV"`` (``P`` and ``V`` held; ``Q`` within ``[Q_min, Q_max]`` when given,
     else unlimited), ``"PQ"`` (``P`` and ``Q`` held) or ``"slack"`` (``V∠angle_deg`` held).
-    ``exciter=None`` holds the field voltage at its initial value.
+    ``exciter=None`` holds the field voltage at its initial value; ``governor=None`` the
+    mechanical torque (:class:`~powersys.governors.TGOV1`: a speed governor and turbine).
     """
 
     name: str
@@ -401,6 +406,7 @@ class Generator(_Validated):
     angle_deg: float = 0.0  #: voltage angle of a slack generator [deg]
     Q_min: float | None = None  #: reactive limits of a PV generator [pu, system base]
     Q_max: float | None = None  #: (None: unlimited on that side)
+    governor: TGOV1 | None = None  #: speed governor and turbine (None: constant torque)
 
     def _validate(self) -> None:
         _name(self.name, "Generator.name")
@@ -413,6 +419,10 @@ class Generator(_Validated):
                                                        tuple(EXCITER_MODELS.values())):
             raise ParameterTypeError(f"Generator {self.name!r}: exciter must be None or one of "
                                      f"{sorted(EXCITER_MODELS)}, got {self.exciter!r}")
+        if self.governor is not None and not isinstance(self.governor,
+                                                        tuple(GOVERNOR_MODELS.values())):
+            raise ParameterTypeError(f"Generator {self.name!r}: governor must be None or one of "
+                                     f"{sorted(GOVERNOR_MODELS)}, got {self.governor!r}")
         if isinstance(self.machine, ClassicalMachine) and self.exciter is not None:
             raise ValueError(f"Generator {self.name!r}: a classical machine has no field "
                              "winding, so it takes no exciter")
@@ -423,6 +433,67 @@ class Generator(_Validated):
         if self.Q_min is not None and self.Q_max is not None and not self.Q_min < self.Q_max:
             raise ValueError(f"Generator {self.name!r}: Q_min ({self.Q_min}) must be below "
                              f"Q_max ({self.Q_max})")
+
+
+# ---------------------------------------------------------------------------------- FACTS
+@dataclass(frozen=True)
+class TCSCDevice(_Validated):
+    """A thyristor-controlled series capacitor in series with a line or transformer.
+
+    The branch's reactance becomes ``x - X`` (``X > 0`` capacitive) with the first-order
+    firing lag of the SMIB study (Padiyar 2008, ch. 11; docs/model.md section 1):
+    ``T_s dX/dt = X_0 + K_s u - X`` and non-windup limits ``[X_min, X_max]``; ``u`` is the
+    output of a damping controller on the device's port (:class:`powersys.signals.Loop`).
+    The power flow sees ``x - X_0``.
+    """
+
+    name: str
+    branch: str
+    X0: float = 0.0  #: steady compensation [pu, system base]
+    Ts: float = 0.05  #: firing-control time constant [s]
+    Ks: float = 1.0  #: gain from the control input to the reactance [pu/pu]
+    X_min: float = 0.0  #: reactance limits [pu]
+    X_max: float = 0.1
+
+    def _validate(self) -> None:
+        _name(self.name, "TCSCDevice.name")
+        _name(self.branch, f"TCSCDevice {self.name!r}: branch")
+        _require_positive(self, "Ts", "Ks")
+        _check_order(self, "X_min", "X_max")
+        if not self.X_min <= self.X0 <= self.X_max:
+            raise ValueError(f"TCSCDevice {self.name!r}: X0 ({self.X0}) must lie within "
+                             f"[X_min, X_max] = [{self.X_min}, {self.X_max}]")
+
+
+# ---------------------------------------------------------------------------------- wind farms
+#: farm model name -> parameter class (:mod:`powersys.params`)
+FARM_MODELS: dict[str, type] = {"type3": WindFarm, "scig": SCIGFarm}
+
+
+@dataclass(frozen=True)
+class FarmSite(_Validated):
+    """A wind farm of the study's models at a bus, with its wind speed.
+
+    ``farm`` is a :class:`powersys.params.WindFarm` (the type-3 farm, docs/model.md section
+    4b) or :class:`powersys.params.SCIGFarm`; its ``S_rated`` is its rating on the system base
+    [pu]. ``wind_speed`` [m/s] fixes the operating point (the power flow injects the farm's
+    steady output at it); a power flow may override it per operating point.
+    """
+
+    name: str
+    bus: str
+    farm: WindFarm | SCIGFarm = field(default_factory=WindFarm)
+    wind_speed: float = 12.0  #: [m/s]
+
+    def _validate(self) -> None:
+        from .params import check_wind_speed
+
+        _name(self.name, "FarmSite.name")
+        _name(self.bus, f"FarmSite {self.name!r}: bus")
+        if not isinstance(self.farm, tuple(FARM_MODELS.values())):
+            raise ParameterTypeError(f"FarmSite {self.name!r}: farm must be a WindFarm or a "
+                                     f"SCIGFarm, got {self.farm!r}")
+        check_wind_speed(self.wind_speed, f"FarmSite {self.name!r}: wind_speed")
 
 
 # ---------------------------------------------------------------------------------- system
@@ -457,12 +528,15 @@ class System:
     loads: tuple[Load, ...] = ()
     generators: tuple[Generator, ...] = ()
     infinite_buses: tuple[InfiniteBus, ...] = ()
+    tcscs: tuple[TCSCDevice, ...] = ()
+    farms: tuple[FarmSite, ...] = ()
     base_mva: float = 100.0
     f0: float = 60.0
 
     _KINDS: ClassVar[dict[str, type]] = {
         "buses": Bus, "lines": Line, "transformers": Transformer, "shunts": Shunt,
         "loads": Load, "generators": Generator, "infinite_buses": InfiniteBus,
+        "tcscs": TCSCDevice, "farms": FarmSite,
     }
 
     def __post_init__(self) -> None:
@@ -539,7 +613,7 @@ class System:
                     if end not in known:
                         raise SystemError_(f"System {self.name!r}: {kind[:-1]} {br.name!r} "
                                            f"connects to a missing bus {end!r}")
-        for kind in ("shunts", "loads", "generators", "infinite_buses"):
+        for kind in ("shunts", "loads", "generators", "infinite_buses", "farms"):
             for dev in getattr(self, kind):
                 if dev.bus not in known:
                     raise SystemError_(f"System {self.name!r}: {kind[:-1].replace('_', ' ')} "
@@ -552,6 +626,19 @@ class System:
                 raise SystemError_(f"System {self.name!r}: {what} and {seen[bus]} share bus "
                                    f"{bus!r}; an infinite bus holds its voltage alone")
             seen.setdefault(bus, what)
+        branch_x = {b.name: b.x for b in self.branches}
+        seen_branches: set[str] = set()
+        for dev in self.tcscs:
+            if dev.branch not in branch_x:
+                raise SystemError_(f"System {self.name!r}: TCSC {dev.name!r} is on a missing "
+                                   f"branch {dev.branch!r}")
+            if dev.branch in seen_branches:
+                raise SystemError_(f"System {self.name!r}: branch {dev.branch!r} has two TCSCs")
+            seen_branches.add(dev.branch)
+            if not dev.X_max < branch_x[dev.branch]:
+                raise ValueError(f"TCSC {dev.name!r}: X_max ({dev.X_max}) must stay below the "
+                                 f"reactance of branch {dev.branch!r} ({branch_x[dev.branch]}) "
+                                 "so that the compensated reactance x - X remains positive")
         slack_buses = {g.bus for g in self.generators if g.control == "slack"}
         slack_buses |= {s.bus for s in self.infinite_buses}
         if not slack_buses:
@@ -637,9 +724,11 @@ def _element_dict(item: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in fields(item):
         value = getattr(item, f.name)
-        if hasattr(value, "model") and f.name in ("machine", "exciter"):
-            value = {"model": value.model, **{g.name: _plain(getattr(value, g.name))
-                                              for g in fields(value)}}
+        if f.name in ("machine", "exciter", "governor", "farm") and value is not None:
+            model = (value.model if f.name != "farm" else
+                     next(k for k, cls in FARM_MODELS.items() if isinstance(value, cls)))
+            value = {"model": model, **{g.name: _plain(getattr(value, g.name))
+                                        for g in fields(value)}}
         out[f.name] = _plain(value)
     return out
 
@@ -662,9 +751,12 @@ def _element_from_dict(cls: type, data: Any, kind: str) -> Any:
         if isinstance(kwargs.get(key), list):
             kwargs[key] = tuple(kwargs[key])
     if cls is Generator:
-        for key, registry in (("machine", MACHINE_MODELS), ("exciter", EXCITER_MODELS)):
+        for key, registry in (("machine", MACHINE_MODELS), ("exciter", EXCITER_MODELS),
+                              ("governor", GOVERNOR_MODELS)):
             if kwargs.get(key) is not None:
                 kwargs[key] = _model_from_dict(registry, kwargs[key], f"Generator {label!r}: {key}")
+    if cls is FarmSite and kwargs.get("farm") is not None:
+        kwargs["farm"] = _model_from_dict(FARM_MODELS, kwargs["farm"], f"FarmSite {label!r}: farm")
     return cls(**kwargs)
 
 

@@ -17,7 +17,7 @@ operating points and differentiable.
 from __future__ import annotations
 
 import logging
-import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -106,9 +106,13 @@ class TransientResult:
     Pe : Tensor, shape (..., n_t, n_gen)
         Electrical power of each machine [pu, machine base].
     state_names, generator_names, bus_names : tuple of str
+    reference : str or None
+        The reference machine of the model (its angle is no state: constant ``delta_ref``).
+    delta_ref : Tensor, shape (...)
+        The reference machine's angle [rad].
     diverged : Tensor, bool, shape (...)
         True where the states left the finite range or a speed deviated by more than
-        ``speed_limit``; those elements are frozen from then on (NaN).
+        ``speed_limit``; those elements are frozen at their last state before it from then on.
     """
 
     t: Tensor
@@ -118,19 +122,25 @@ class TransientResult:
     state_names: tuple[str, ...]
     generator_names: tuple[str, ...]
     bus_names: tuple[str, ...]
+    reference: str | None
+    delta_ref: Tensor
     diverged: Tensor
 
     def __getitem__(self, name: str) -> Tensor:
-        """The trajectory of state ``name``, shape (..., n_t)."""
+        """The trajectory of state ``name``, shape (..., n_t) (the reference machine's angle
+        too: constant)."""
+        if name == f"{self.reference}.delta":
+            return self.delta_ref[..., None].expand(self.x.shape[:-1])
         try:
             return self.x[..., self.state_names.index(name)]
         except ValueError:
             raise KeyError(f"no state {name!r}") from None
 
     def angles_deg(self, reference: str | None = None) -> Tensor:
-        """Rotor angles [deg] (..., n_t, n_gen), relative to ``reference``'s when given."""
-        idx = [self.state_names.index(f"{g}.delta") for g in self.generator_names]
-        delta = torch.rad2deg(self.x[..., idx])
+        """Rotor angles [deg] (..., n_t, n_gen), relative to ``reference``'s when given (in
+        the model's frame: the reference machine's own angle is constant)."""
+        delta = torch.rad2deg(torch.stack([self[f"{g}.delta"] for g in self.generator_names],
+                                          -1))
         if reference is not None:
             delta = delta - delta[..., [self.generator_names.index(reference)]]
         return delta
@@ -177,6 +187,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     ValueError
         Non-positive ``t_end``/``dt``, an event off the grid or after ``t_end``, a device or
         bus name the system does not have.
+
+    Warns
+    -----
+    RuntimeWarning
+        When ``dt`` exceeds 2.5 times the fastest device time constant
+        (:meth:`GridModel.fastest_time_constant`), where the explicit step likely goes unstable.
     """
     if not isinstance(op, GridOperatingPoint):
         raise TypeError(f"op must be a GridOperatingPoint, got {type(op).__name__}")
@@ -187,6 +203,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
         raise ValueError(f"record_every must be a positive int, got {record_every!r}")
     schedule = _schedule(model, events, dt, n_steps)
+    tau, where = model.fastest_time_constant()
+    if dt > 2.5 * tau:
+        warnings.warn(f"simulate_system: dt = {dt:g} s is more than 2.5 times the fastest time "
+                      f"constant ({where} = {tau:g} s); the explicit RK4 step is then likely "
+                      "unstable (it is stable for dt < 2.78 T on a mode -1/T)", RuntimeWarning,
+                      stacklevel=2)
     if x0 is None:
         x = op.x0.clone()
     else:
@@ -221,6 +243,7 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
             times.append(k * dt)
         if k == n_steps:
             break
+        x_last, v_last = x, v
         x, v = _rk4(model, op, x, v, dt, kwargs)
         bad = ~torch.isfinite(x).all(-1) | ((x[..., omega] - 1.0).abs() > speed_limit).any(-1)
         if bool(bad.any()):
@@ -229,13 +252,14 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
                 logger.warning("simulate_system: %d element(s) diverged at t = %.4f s",
                                int(new.sum()), (k + 1) * dt)
             diverged = diverged | bad
-            x = torch.where(diverged[..., None], torch.full_like(x, math.nan), x)
-            v = torch.where(diverged[..., None, None], op.V0.expand_as(v), v)
+            # a diverged element is frozen at its last finite state (the others go on)
+            x = torch.where(diverged[..., None], x_last, x)
+            v = torch.where(diverged[..., None, None], v_last, v)
     xs, vs, pes = zip(*records, strict=True)
     return TransientResult(torch.tensor(times, dtype=x.dtype, device=x.device),
                            torch.stack(xs, -2), torch.stack(vs, -3), torch.stack(pes, -2),
                            model.state_names, model.generator_names, model.system.bus_names,
-                           diverged)
+                           model.reference, op.delta_ref.expand(batch), diverged)
 
 
 def _rk4(model: GridModel, op, x, v, dt, kwargs):
@@ -312,6 +336,5 @@ class _Setting:
             self.torque[model.generator_names.index(event.generator)] += event.delta
 
     def kwargs(self) -> dict:
-        Y = self.model.admittance(status=self.status, fault=self.fault, op=self.op,
-                                  load_scale=self.load_scale)
-        return {"Y": Y, "torque_offset": self.torque, "load_scale": self.load_scale}
+        return {"status": self.status, "fault": self.fault, "load_scale": self.load_scale,
+                "torque_offset": self.torque}

@@ -41,20 +41,18 @@ def _match(a, b):
 
 
 def test_study_smib_equals_the_smib_model():
-    """docs/model.md's SMIB (AVR only) built as a System: the same equilibrium and the same
-    eigenvalues as powersys.linearize, less the TCSC's own decoupled lag -1/T_s (the general
-    system folds the steady compensation into the line). The two network solves differ (closed
-    form vs Newton on the bus voltages), so the agreement is to rounding, not bitwise."""
+    """docs/model.md's SMIB (AVR only) built as a System, the TCSC a device on the line: the
+    same equilibrium and the same eigenvalues as powersys.linearize. The two network solves
+    differ (closed form vs Newton on the bus voltages), so the agreement is to rounding, not
+    bitwise."""
     case = ps.StudyCase().without_wind()
     op_smib = ps.operating_point(case, P=0.9, Vt=1.0)
     op = GridModel(study_smib(case, P=0.9, Vt=1.0)).operating_point()
     for name, ref in (("G1.delta", op_smib.delta0), ("G1.Eq_p", op_smib.Eq_p0),
-                      ("G1.exc.Efd", op_smib.Efd0)):
+                      ("G1.exc.Efd", op_smib.Efd0), ("TCSC.X", op_smib.X0)):
         assert float(op.state(name)) == pytest.approx(float(ref), rel=1e-12)
     lam_smib = torch.linalg.eigvals(ps.linearize(None, op_smib).A).numpy()
-    lam_tcsc = -1.0 / case.tcsc.Ts
-    keep = np.abs(lam_smib - lam_tcsc) > 1e-9
-    rel, _, _ = _match(_eigs(op), lam_smib[keep])
+    rel, _, _ = _match(_eigs(op), lam_smib)
     assert rel.max() < 1e-10
 
 
@@ -123,7 +121,7 @@ def test_network_solve_equals_kron_reduction():
     model's Newton network solve equal those of the network Kron-reduced to the internal EMFs,
     P_i = Re(E_i conj((Y_red E)_i)), at an arbitrary (non-equilibrium) rotor state."""
     system = ieee9(machine="classical")
-    model = GridModel(system)
+    model = GridModel(system, reference=None)
     op = model.operating_point()
     gen = torch.Generator().manual_seed(3)
     x = op.x0 + 0.3 * torch.randn(op.x0.shape, generator=gen, dtype=torch.float64)
@@ -167,15 +165,36 @@ def _permuted(system: System) -> System:
 
 
 def test_renaming_and_reordering_changes_no_eigenvalue():
-    """Every eigenvalue but the double zero of the angle and speed references (no infinite
-    bus, D = 0), which rounding splits into a +-1e-6 pair of arbitrary sign."""
+    """Every eigenvalue but the zero of the uniform speed mode (no governor, D = 0), which
+    rounding places at +-1e-12 or so. Both orders measure the angles against the same machine
+    (the slack G3, renamed in the permuted system)."""
     system = two_area(exciter="exst1")
-    lam = _eigs(GridModel(system).operating_point())
-    lam_p = _eigs(GridModel(_permuted(system)).operating_point())
-    zero, zero_p = np.abs(lam) < 1e-4, np.abs(lam_p) < 1e-4
-    assert zero.sum() == zero_p.sum() == 2
+    model, model_p = GridModel(system), GridModel(_permuted(system))
+    assert model.reference == "G3" and model_p.system.generator(model_p.reference).bus == "bus_3"
+    lam = _eigs(model.operating_point())
+    lam_p = _eigs(model_p.operating_point())
+    zero, zero_p = np.abs(lam) < 1e-8, np.abs(lam_p) < 1e-8
+    assert zero.sum() == zero_p.sum() == 1
     rel, _, _ = _match(lam[~zero], lam_p[~zero_p])
     assert rel.max() < 1e-10
+
+
+def test_the_reference_machine_removes_the_angle_zero_mode():
+    """In the synchronous frame (reference=None) a system without an infinite bus has the
+    double zero of the angles' common rotation and the uniform speed (a Jordan block, split by
+    rounding into a +-1e-6 pair); in a reference machine's frame one exact zero is left (the
+    speed mode, physical with D = 0 and no governor) and every other eigenvalue is unchanged."""
+    system = two_area()
+    lam_sync = _eigs(GridModel(system, reference=None).operating_point())
+    lam_ref = _eigs(GridModel(system).operating_point())
+    assert lam_sync.size == lam_ref.size + 1
+    near_sync, near_ref = np.abs(lam_sync) < 1e-4, np.abs(lam_ref) < 1e-4
+    assert near_sync.sum() == 2 and near_ref.sum() == 1
+    assert np.abs(lam_ref[near_ref]).max() < 1e-10
+    rel, r, _ = _match(lam_ref[~near_ref], lam_sync[~near_sync])
+    slow = np.abs(lam_ref[~near_ref][r]) < 0.01  # the slow real mode at +0.005 1/s, which the
+    assert rel[~slow].max() < 1e-9  # rounding-split zero pair of the synchronous frame perturbs
+    assert rel[slow].max() < 1e-6
 
 
 def test_symmetric_two_area_variant_has_symmetric_inter_area_shape():
@@ -287,7 +306,7 @@ def test_energy_function_is_conserved_in_a_lossless_classical_system():
             Generator("G2", "2", ClassicalMachine(H=3.0, Xd_p=0.25), P=0.6, V=1.01),
             Generator("G3", "3", ClassicalMachine(H=5.0, Xd_p=0.2), P=-0.4, V=1.0))
     system = System("lossless", buses, lines, (), (), loads, gens)
-    model = GridModel(system)
+    model = GridModel(system, reference=None)  # W is written in the synchronous frame
     op = model.operating_point()
     x0 = op.x0.clone()
     for g, kick in (("G1", 0.004), ("G2", -0.006)):
@@ -331,3 +350,46 @@ def test_exciter_equilibrium_outside_its_limits_is_refused():
     gens = tuple(replace(g, exciter=replace(g.exciter, VR_max=1.0)) for g in system.generators)
     with pytest.raises(ValueError, match="G1.exc.*outside its limits"):
         GridModel(replace(system, generators=gens)).operating_point()
+
+
+def test_tgov1_droop_sets_the_frequency_of_a_lossless_system():
+    """Three classical machines with TGOV1 (droops R_i) on a lossless network with purely
+    reactive loads: no power is consumed, so after a torque step dT on G1 the new steady state
+    shares it by the droops exactly, dω = dT S_1 / sum_i (S_i / R_i) for every machine (the
+    linear model's steady state -A^-1 B du); the governors also remove the zero eigenvalue of
+    the uniform speed."""
+    from powersys.system import TGOV1
+
+    buses = tuple(Bus(str(i)) for i in range(1, 5))
+    lines = (Line("a", "1", "4", x=0.2), Line("b", "2", "4", x=0.25), Line("c", "3", "4", x=0.3))
+    loads = (Load("Q4", "4", P=0.0, Q=0.3, p_mix=(1, 0, 0), q_mix=(1, 0, 0)),)
+    R = (0.05, 0.04, 0.08)
+    S = (100.0, 200.0, 150.0)
+    gens = tuple(
+        Generator(f"G{k + 1}", str(k + 1), ClassicalMachine(H=4.0, Xd_p=0.3), S_rated_mva=S[k],
+                  P=P, V=1.0, control="slack" if k == 0 else "PV",
+                  governor=TGOV1(R=R[k], VMIN=-2.0, VMAX=2.0))
+        for k, P in enumerate((0.0, 0.6, -0.4)))
+    system = System("lossless_gov", buses, lines, (), (), loads, gens)
+    lin = linearize_system(GridModel(system).operating_point())
+    assert np.abs(np.linalg.eigvals(lin.A.numpy())).min() > 1e-3
+    du = np.zeros(lin.B.shape[-1])
+    dT = 0.01
+    du[lin.input_names.index("G1.torque")] = dT
+    dx = -np.linalg.solve(lin.A.numpy(), lin.B.numpy() @ du)
+    expected = dT * S[0] / sum(s / r for s, r in zip(S, R, strict=True))
+    for g in ("G1", "G2", "G3"):
+        assert dx[lin.state_names.index(f"{g}.omega")] == pytest.approx(expected, rel=1e-9)
+
+
+def test_governed_dict_round_trip_and_equilibrium():
+    from powersys.system import TGOV1
+
+    system = two_area(exciter="exst1")
+    gens = tuple(replace(g, governor=TGOV1()) for g in system.generators)
+    system = replace(system, generators=gens)
+    assert System.from_dict(system.to_dict()) == system
+    model = GridModel(system)
+    assert "G1.gov.LAG_y" in model.state_names
+    op = model.operating_point()  # checks every derivative vanishes
+    assert op.pref.shape == (4,)

@@ -290,7 +290,7 @@ def _valid_types_listed(message: str) -> bool:
 
 def test_controller_types():
     assert tuple(CONTROLLER_REGISTRY) == ("LeadLag", "CPSS", "ANFISController", "LinearFeedback",
-                                "Parallel")
+                                          "Parallel", "IEEEST")
     assert controller_from_dict(None) is None
 
 

@@ -1,0 +1,207 @@
+"""Turbine governors: their parameter classes and vectorised device groups.
+
+A governor gives its machine the mechanical torque ``T_m`` from the rotor speed ``ω`` and a
+power reference ``P_ref`` fixed at the equilibrium. Like :mod:`powersys.machines`, each model
+is a parameter class (frozen, validated as :mod:`powersys.system`'s) and a *group* evaluating
+all devices of that type in one batched call (parameters are tensors ``(n_devices,)``, states
+dicts ``kind -> (..., n_devices)``); :data:`GOVERNOR_GROUPS` maps the parameter class to its
+group and :data:`GOVERNOR_MODELS` the ``model`` name to the parameter class.
+
+Everything is per unit on the machine's own base (the turbine rating is the machine's,
+ANDES's ``Tn = 0``).
+
+This module imports nothing of powersys but :mod:`powersys.params`, so that
+:mod:`powersys.system` can import its parameter classes (``Generator.governor``) without an
+import cycle (:mod:`powersys.machines` imports :mod:`powersys.system`); its group base
+therefore repeats the few lines of ``powersys.machines._Group``.
+
+The group protocol (what :class:`powersys.grid.GridModel` calls):
+
+* ``init(torque0) -> (states, pref)``: the equilibrium for the machine's mechanical torque;
+* ``output(s, omega) -> T_m``: the torque given to the machine (a function of the states and
+  the speed);
+* ``rates(s, omega, pref, paux=None) -> dict``: the state rates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+import torch
+from torch import Tensor
+
+from .params import _require_nonnegative, _require_order, _require_positive, _Validated
+
+__all__ = ["TGOV1", "GOVERNOR_MODELS", "GovernorGroup", "TGOV1Group", "GOVERNOR_GROUPS"]
+
+
+# ---------------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class TGOV1(_Validated):
+    """The steam-turbine governor TGOV1 (PSS/E; ANDES's ``TGOV1``), machine base.
+
+    Droop ``1/R`` on the speed deviation, valve lag ``1/(1 + s T_1)`` with anti-windup limits
+    ``[V_MIN, V_MAX]``, turbine lead-lag ``(1 + s T_2)/(1 + s T_3)`` and the turbine damping
+    ``D_t``. Defaults as ANDES's (andes/models/governor/tgov1.py, ``TGOV1Data``).
+    """
+
+    model: ClassVar[str] = "tgov1"
+    R: float = 0.05  #: speed regulation (droop) [pu speed / pu power]
+    VMAX: float = 1.2  #: maximum valve position [pu]
+    VMIN: float = 0.0  #: minimum valve position [pu]
+    T1: float = 0.1  #: valve time constant [s]
+    T2: float = 0.2  #: lead time constant of the turbine lead-lag [s]
+    T3: float = 10.0  #: lag time constant of the turbine lead-lag [s]
+    Dt: float = 0.0  #: turbine damping [pu torque / pu speed]
+
+    def _validate(self) -> None:
+        _require_positive(self, "R", "T1", "T3")
+        _require_nonnegative(self, "T2", "Dt")
+        _require_order(self, "VMIN", "VMAX")
+
+
+#: governor model name -> parameter class
+GOVERNOR_MODELS: dict[str, type] = {cls.model: cls for cls in (TGOV1,)}
+
+
+# ---------------------------------------------------------------------------------- groups
+def _limited_rate(x: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards
+    (``powersys.machines.limited_rate``)."""
+    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
+    return torch.where(x <= low, rate.clamp_min(0.0), rate)
+
+
+class GovernorGroup:
+    """Common part of the governor models: :meth:`init`, :meth:`output` and :meth:`rates`.
+
+    As ``powersys.machines._Group``: the parameters of the group's devices are tensors
+    ``(n_devices,)`` by field name; :attr:`state_names` are ``"<device>.<state>"``,
+    kind-major.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The devices' names (the grid's ``"<generator>.gov"``).
+    params : sequence
+        Their parameter objects (instances of :attr:`param_class`).
+    dtype : torch.dtype
+    device : torch.device or str, optional
+    """
+
+    param_class: ClassVar[type]
+    #: the per-device state names, in the order of the state vector
+    state_kinds: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, names: Sequence[str], params: Sequence, *, dtype: torch.dtype,
+                 device: torch.device | str | None = None) -> None:
+        self.names = tuple(names)
+        self.params = tuple(params)
+        for f in fields(self.param_class):
+            values = [getattr(p, f.name) for p in params]
+            if all(isinstance(v, float) for v in values):
+                setattr(self, f.name, torch.tensor(values, dtype=dtype, device=device))
+
+    @property
+    def n(self) -> int:
+        """Number of devices in the group."""
+        return len(self.names)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """``"<device>.<state>"`` for every state of the group, kind-major."""
+        return tuple(f"{d}.{k}" for k in self.state_kinds for d in self.names)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states of the whole group."""
+        return len(self.state_kinds) * self.n
+
+    def init(self, torque0: Tensor) -> tuple[dict[str, Tensor], Tensor]:
+        """States and the power reference for the equilibrium torque ``torque0`` (..., n)."""
+        raise NotImplementedError
+
+    def output(self, s: dict[str, Tensor], omega: Tensor) -> Tensor:
+        """The mechanical torque ``T_m`` (..., n) at the states and the rotor speed ``omega``."""
+        raise NotImplementedError
+
+    def rates(self, s: dict[str, Tensor], omega: Tensor, pref: Tensor,
+              paux: Tensor | None = None) -> dict[str, Tensor]:
+        """State rates, each (..., n), at the speed ``omega``, the reference ``pref`` and an
+        auxiliary input ``paux`` (None: none)."""
+        raise NotImplementedError
+
+
+class TGOV1Group(GovernorGroup):
+    """TGOV1 as ANDES implements it (andes/models/governor/tgov1.py, ``TGOV1Model``, lines
+    60-100; the blocks of andes/core/block.py ``LagAntiWindup`` and ``LeadLag``).
+
+    States ``LAG_y`` (the valve lag's output, anti-windup limited) and ``LL_x`` (the lead-lag's
+    state), as ANDES names them. With ``ω_d = ω - 1`` (``wref = 1``)::
+
+        P_d = (P_ref + P_aux - ω_d) / R                         (ANDES: pd, gain = 1/R)
+        T_1 dLAG_y/dt = P_d - LAG_y,   LAG_y in [V_MIN, V_MAX] (anti-windup: the rate is
+                                                                 zeroed pushing outwards)
+        T_3 dLL_x/dt = LAG_y - LL_x
+        LL_y = T_2/T_3 (LAG_y - LL_x) + LL_x
+        T_m = LL_y - D_t ω_d                                     (ANDES: pout = tm)
+
+    At the equilibrium ``T_m = T_m0``: ``P_ref = R T_m0`` (ANDES's ``pref = tm0 R``),
+    ``LAG_y = LL_x = T_m0``. In steady state at a speed ``1 + Δω`` the torque is ``T_m0 -
+    Δω/R - D_t Δω`` (the droop). The lag's output is ``LAG_y`` clipped to its limits (a state
+    an explicit step carried past a limit reads as the limit, like ANDES's anti-windup reset).
+    """
+
+    param_class = TGOV1
+    state_kinds = ("LAG_y", "LL_x")
+
+    def init(self, torque0: Tensor) -> tuple[dict[str, Tensor], Tensor]:
+        """The equilibrium for the mechanical torque ``torque0`` (..., n) [pu, machine base].
+
+        Returns
+        -------
+        states : dict of Tensor, each (..., n)
+            ``LAG_y = LL_x = torque0``.
+        pref : Tensor, shape (..., n)
+            ``R torque0``.
+
+        Raises
+        ------
+        ValueError
+            If ``torque0`` lies outside a device's valve limits ``[VMIN, VMAX]`` (naming it).
+        """
+        bad = (torque0 < self.VMIN) | (torque0 > self.VMAX)
+        if bool(bad.any()):
+            flat = bad.reshape(-1, self.n)
+            k = int(flat.any(0).nonzero()[0])
+            value = float(torque0.reshape(-1, self.n)[flat[:, k], k][0])
+            raise ValueError(f"governor {self.names[k]!r}: the equilibrium torque {value:.4g} pu "
+                             f"lies outside its valve limits [{float(self.VMIN[k]):g}, "
+                             f"{float(self.VMAX[k]):g}]")
+        return {"LAG_y": torque0, "LL_x": torque0}, self.R * torque0
+
+    def _lag_output(self, s: dict[str, Tensor]) -> Tensor:
+        return torch.minimum(torch.maximum(s["LAG_y"], self.VMIN), self.VMAX)
+
+    def output(self, s: dict[str, Tensor], omega: Tensor) -> Tensor:
+        """``T_m = T_2/T_3 (LAG_y - LL_x) + LL_x - D_t (ω - 1)``, shape (..., n)."""
+        y = self._lag_output(s)
+        ll_y = self.T2 / self.T3 * (y - s["LL_x"]) + s["LL_x"]
+        return ll_y - self.Dt * (omega - 1.0)
+
+    def rates(self, s: dict[str, Tensor], omega: Tensor, pref: Tensor,
+              paux: Tensor | None = None) -> dict[str, Tensor]:
+        """``dLAG_y/dt`` (anti-windup limited) and ``dLL_x/dt``, each (..., n) (class
+        docstring); ``paux`` (..., n) is added to ``P_ref`` before the gain (ANDES's ``paux``)."""
+        wd = omega - 1.0
+        ref = pref if paux is None else pref + paux
+        pd = (ref - wd) / self.R
+        lag = s["LAG_y"]
+        rate = _limited_rate(lag, (pd - lag) / self.T1, self.VMIN, self.VMAX)
+        return {"LAG_y": rate, "LL_x": (self._lag_output(s) - s["LL_x"]) / self.T3}
+
+
+#: governor parameter class -> its group
+GOVERNOR_GROUPS: dict[type, type[GovernorGroup]] = {TGOV1: TGOV1Group}
