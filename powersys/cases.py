@@ -206,6 +206,7 @@ def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0
     machine = OneAxisMachine(H=g.H, D=g.D, Xd=g.Xd, Xq=g.Xq, Xd_p=g.Xd_p, Td0_p=g.Td0_p)
     exciter = StaticExciter(KA=e.KA, TA=e.TA, Efd_min=e.Efd_min, Efd_max=e.Efd_max)
     gen = Generator("G1", "t", machine=machine, exciter=exciter, S_rated_mva=base, P=P, V=Vt)
-    farms = () if case.wind is None else (FarmSite("W1", "m", case.wind, wind_speed),)
+    farms = () if case.wind is None else (FarmSite("W1", "m", case.wind, wind_speed,
+                                                   V_low=net.V_low),)
     return System("study_smib", buses, lines, transformers, shunts, (), (gen,),
                   (InfiniteBus("INF", "B", V=net.Vb),), (tcsc,), farms, base_mva=base, f0=g.f0)

@@ -1,18 +1,21 @@
-"""The study's type-3 wind farm as a device of a multi-machine system.
+"""The study's wind farms as devices of a multi-machine system.
 
-The farm model is the SMIB study's (:mod:`powersys.wind`, docs/model.md section 4b): a
-variable-speed rotor with MPPT and pitch control behind a converter that is a current source
-aligned with its bus voltage, with reactive-power control, a current limit with reactive
-priority, a grid-code reactive boost in dips and an active-current recovery ramp. Here it sits
-at any bus: its injection enters the network solve of :class:`powersys.grid.GridModel` as the
-current ``I = S σ (I_p - j I_q) V`` [pu, system base], ``σ = 1 / max(|V|, V_current_min)``,
-with its analytic Jacobian; its states are ``"<farm>.<state>"`` in the order of
-:func:`powersys.wind.state_names`.
+The farm models are the SMIB study's (docs/model.md sections 4, 4b and 4c), at any bus:
 
-The farm's equations take one farm's parameters (a :class:`~powersys.params.WindFarm`), so the
-group evaluates its farms one after another (a system has few farms); every evaluation is
-batched over the operating points. The fixed-speed SCIG farm and the legacy constant-power
-farm are not devices of the general network yet.
+* the **type-3 farm** (:class:`~powersys.params.WindFarm`, ``grid_side=True``): a converter that
+  is a current source aligned with its bus voltage, ``I = S σ (I_p - j I_q) V`` [pu, system
+  base], ``σ = 1 / max(|V|, V_current_min)``, behind the rotor, MPPT and pitch control
+  (:mod:`powersys.wind`);
+* the **legacy farm** (``grid_side=False``): a constant-power source ``P_w S`` (and
+  ``power_factor_q`` times it) that becomes a constant admittance below the site's ``V_low``:
+  ``I = (P - j Q) V / max(|V|, V_low)²``;
+* the **fixed-speed SCIG farm** (:class:`~powersys.params.SCIGFarm`): the induction machine's
+  slip-dependent admittance with its capacitor, ``I = (g + j b) V`` (:mod:`powersys.scig`).
+
+Each injection enters the network solve of :class:`powersys.grid.GridModel` with its analytic
+Jacobian; the states are ``"<farm>.<state>"`` in the order of the farm module's state names.
+The farms' equations take one farm's parameters, so the group evaluates its farms one after
+another (a system has few farms), each evaluation batched over the operating points.
 """
 
 from __future__ import annotations
@@ -22,70 +25,195 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from . import wind
-from .params import WindFarm
+from . import scig, wind
+from .params import SCIGFarm, WindFarm
 from .system import FarmSite
 
 __all__ = ["FarmGroup"]
 
 
+def _stack22(a: Tensor, b: Tensor, c: Tensor, d: Tensor) -> Tensor:
+    """``[[a, b], [c, d]]`` as (..., 2, 2)."""
+    a, b, c, d = torch.broadcast_tensors(a, b, c, d)
+    return torch.stack((torch.stack((a, b), -1), torch.stack((c, d), -1)), -2)
+
+
+class _Type3:
+    """The type-3 farm's handler (the converter as a current source)."""
+
+    module = wind
+
+    def __init__(self, site: FarmSite) -> None:
+        self.site, self.farm = site, site.farm
+        self.kinds = wind.state_names(self.farm)
+
+    def steady(self, v: Tensor, V: Tensor, dtype) -> tuple[Tensor, Tensor, dict]:
+        farm = self.farm
+        rotor = wind.equilibrium(farm, v)
+        on = rotor["active"].to(dtype)
+        q0 = 0.0 if farm.q_control == "unity" else farm.Q_set
+        return farm.S_rated * rotor["P_w"].to(dtype) * on, farm.S_rated * q0 * on, rotor
+
+    def init(self, eq: dict, V: Tensor, v: Tensor, dtype) -> tuple[list[Tensor], Tensor, object]:
+        eq = {**eq, **wind.grid_equilibrium(self.farm, eq, V)}
+        states = [eq[n].to(dtype).expand(V.shape) for n in self.kinds]
+        return states, eq["V_set"].to(dtype), _terms(wind, self.farm, v)
+
+    def pre(self, s: list[Tensor], terms) -> tuple[Tensor, Tensor]:
+        ip, iq = wind.converter_currents(self.farm, s[self.kinds.index("I_p")],
+                                         s[self.kinds.index("I_q")])
+        if terms.on is not None:
+            ip, iq = ip * terms.on, iq * terms.on
+        return ip, iq
+
+    def injection(self, v: Tensor, pre) -> tuple[Tensor, Tensor]:
+        ip, iq = pre
+        vr, vi = v[..., 0], v[..., 1]
+        m = vr * vr + vi * vi
+        floor = self.farm.V_current_min
+        sigma = m.clamp_min(floor * floor).rsqrt()
+        cr, ci = ip * (self.farm.S_rated * sigma), -iq * (self.farm.S_rated * sigma)
+        cv = torch.stack(torch.broadcast_tensors(cr * vr - ci * vi, ci * vr + cr * vi), -1)
+        # d(sigma)/dV = -sigma^3 V^T above the floor (sigma = 1/|V|)
+        w = torch.where(m > floor * floor, sigma * sigma, torch.zeros_like(m))
+        J = _stack22(cr, -ci, ci, cr) - w[..., None, None] * cv[..., :, None] * v[..., None, :]
+        return cv, J
+
+    def rates(self, s, pre, v, V_set, terms):
+        V = torch.linalg.vector_norm(v, dim=-1)
+        sigma = V.clamp_min(self.farm.V_current_min).reciprocal()
+        rates, p, q = wind.grid_rates(self.farm, s, pre, V, sigma, V_set, terms)
+        return rates, p * self.farm.S_rated, q * self.farm.S_rated
+
+
+class _Legacy:
+    """The legacy farm's handler (a constant-power source with the low-voltage switch)."""
+
+    module = wind
+
+    def __init__(self, site: FarmSite) -> None:
+        self.site, self.farm = site, site.farm
+        self.kinds = wind.state_names(self.farm)
+
+    def steady(self, v, V, dtype):
+        rotor = wind.equilibrium(self.farm, v)
+        P = self.farm.S_rated * rotor["P_w"].to(dtype)
+        return P, P * self.farm.power_factor_q, rotor
+
+    def init(self, eq, V, v, dtype):
+        states = [eq[n].to(dtype).expand(V.shape) for n in self.kinds]
+        return states, torch.zeros_like(V), _terms(wind, self.farm, v)
+
+    def pre(self, s, terms):
+        *_, p_out = wind.rates(self.farm, *s, terms)
+        P = p_out * self.farm.S_rated
+        return P, P * self.farm.power_factor_q
+
+    def injection(self, v, pre):
+        P, Q = pre
+        vr, vi = v[..., 0], v[..., 1]
+        m = vr * vr + vi * vi
+        low2 = self.site.V_low ** 2
+        inv = m.clamp_min(low2).reciprocal()
+        cr, ci = P * inv, -Q * inv
+        cv = torch.stack(torch.broadcast_tensors(cr * vr - ci * vi, ci * vr + cr * vi), -1)
+        w = torch.where(m > low2, 2.0 * inv, torch.zeros_like(m))  # d(1/m)/dV = -2 V^T / m^2
+        J = _stack22(cr, -ci, ci, cr) - w[..., None, None] * cv[..., :, None] * v[..., None, :]
+        return cv, J
+
+    def rates(self, s, pre, v, V_set, terms):
+        *rates, _ = wind.rates(self.farm, *s, terms)
+        return list(rates), pre[0], pre[1]
+
+
+class _SCIG:
+    """The fixed-speed SCIG farm's handler (a slip-dependent admittance)."""
+
+    module = scig
+
+    def __init__(self, site: FarmSite) -> None:
+        self.site, self.farm = site, site.farm
+        self.kinds = scig.STATE_NAMES
+
+    def steady(self, v, V, dtype):
+        eq = scig.equilibrium(self.farm, v, V)
+        return (self.farm.S_rated * eq["P_w"].to(dtype), self.farm.S_rated * eq["Q_w"].to(dtype),
+                eq)
+
+    def init(self, eq, V, v, dtype):
+        eq = scig.equilibrium(self.farm, v, V)
+        states = [eq[n].to(dtype).expand(V.shape) for n in self.kinds]
+        return states, torch.zeros_like(V), _terms(scig, self.farm, v)
+
+    def pre(self, s, terms):
+        return scig.admittance(self.farm, s[self.kinds.index("slip")], terms.on)
+
+    def injection(self, v, pre):
+        g, b = pre
+        Y = _stack22(g, -b, b, g)
+        return (Y @ v[..., None])[..., 0], Y
+
+    def rates(self, s, pre, v, V_set, terms):
+        V2 = (v * v).sum(-1)
+        rates, p, q = scig.rates(self.farm, s, V2, terms)
+        return rates, p * self.farm.S_rated, q * self.farm.S_rated
+
+
+def _terms(module, farm, v: Tensor):
+    on = bool(((v >= farm.v_cut_in) & (v <= farm.v_cut_out)).all())
+    return module.speed_terms(farm, v, assume_on=on)
+
+
+def _handler(site: FarmSite):
+    if isinstance(site.farm, SCIGFarm):
+        return _SCIG(site)
+    if isinstance(site.farm, WindFarm):
+        return _Type3(site) if site.farm.grid_side else _Legacy(site)
+    raise TypeError(f"farm {site.name!r}: no model for {type(site.farm).__name__}")
+
+
 class FarmGroup:
-    """The type-3 farms of a system (see the module docstring).
+    """The farms of a system (see the module docstring).
 
     Parameters
     ----------
     sites : sequence of FarmSite
-        Each with a :class:`~powersys.params.WindFarm` with ``grid_side=True``.
     dtype : torch.dtype
     device : torch.device or str, optional
-
-    Raises
-    ------
-    NotImplementedError
-        For a SCIG farm or a legacy (``grid_side=False``) farm, naming it.
     """
 
     def __init__(self, sites: Sequence[FarmSite], *, dtype: torch.dtype,
                  device: torch.device | str | None = None) -> None:
-        for site in sites:
-            if not (isinstance(site.farm, WindFarm) and site.farm.grid_side):
-                kind = (type(site.farm).__name__ if not isinstance(site.farm, WindFarm)
-                        else "a WindFarm with grid_side=False (the legacy farm)")
-                raise NotImplementedError(
-                    f"farm {site.name!r}: only the type-3 WindFarm with grid_side=True is a "
-                    f"device of the general network so far, got {kind}")
         self.sites = tuple(sites)
         self.names = tuple(s.name for s in sites)
-        self.farms = tuple(s.farm for s in sites)
+        self.handlers = [_handler(s) for s in sites]
         self.dtype, self.device = dtype, device
-        self._kinds = [wind.state_names(f) for f in self.farms]
 
     @property
     def n(self) -> int:
         return len(self.sites)
 
     @property
+    def voltage_dependent(self) -> bool:
+        """Whether a farm's steady output depends on its bus voltage (the SCIG's does)."""
+        return any(isinstance(h, _SCIG) for h in self.handlers)
+
+    @property
     def state_names(self) -> tuple[str, ...]:
         """``"<farm>.<state>"``, farm by farm."""
-        return tuple(f"{name}.{k}" for name, kinds in zip(self.names, self._kinds, strict=True)
-                     for k in kinds)
+        return tuple(f"{name}.{k}" for name, h in zip(self.names, self.handlers, strict=True)
+                     for k in h.kinds)
 
     @property
     def n_states(self) -> int:
-        return sum(len(k) for k in self._kinds)
-
-    @property
-    def S_rated(self) -> Tensor:
-        """The farms' ratings on the system base, (n,)."""
-        return torch.tensor([f.S_rated for f in self.farms], dtype=self.dtype,
-                            device=self.device)
+        return sum(len(h.kinds) for h in self.handlers)
 
     def split(self, block: Tensor) -> list[list[Tensor]]:
         """The states of each farm (a list of (...) tensors each) from the group's block."""
         out, off = [], 0
-        for kinds in self._kinds:
-            out.append(list(block[..., off:off + len(kinds)].unbind(-1)))
-            off += len(kinds)
+        for h in self.handlers:
+            out.append(list(block[..., off:off + len(h.kinds)].unbind(-1)))
+            off += len(h.kinds)
         return out
 
     def join(self, states: Sequence[Sequence[Tensor]]) -> list[Tensor]:
@@ -93,85 +221,62 @@ class FarmGroup:
         return [s[..., None] for farm in states for s in farm]
 
     # ---- power flow and equilibrium ---------------------------------------------------------
-    def steady_output(self, wind_speed: Tensor) -> tuple[Tensor, Tensor, list[dict]]:
+    def steady_output(self, wind_speed: Tensor, V: Tensor) -> tuple[Tensor, Tensor, list]:
         """The farms' steady injections ``(P, Q)`` (..., n) [pu, system base] at their wind
-        speeds (..., n), and each farm's rotor equilibrium (:func:`powersys.wind.equilibrium`)."""
-        P, Q, rotors = [], [], []
-        for k, farm in enumerate(self.farms):
-            rotor = wind.equilibrium(farm, wind_speed[..., k])
-            on = rotor["active"].to(self.dtype)
-            q0 = 0.0 if farm.q_control == "unity" else farm.Q_set
-            P.append(farm.S_rated * rotor["P_w"].to(self.dtype) * on)
-            Q.append(farm.S_rated * q0 * on)
-            rotors.append(rotor)
-        return torch.stack(P, -1), torch.stack(Q, -1), rotors
+        speeds and bus voltages (..., n), and each farm's steady state."""
+        P, Q, eqs = [], [], []
+        for k, h in enumerate(self.handlers):
+            p, q, eq = h.steady(wind_speed[..., k], V[..., k], self.dtype)
+            P.append(p.expand(V.shape[:-1]))
+            Q.append(torch.as_tensor(q, dtype=self.dtype, device=self.device).expand(
+                V.shape[:-1]))
+            eqs.append(eq)
+        return torch.stack(P, -1), torch.stack(Q, -1), eqs
 
-    def init(self, rotors: list[dict], V: Tensor, wind_speed: Tensor
+    def init(self, eqs: list, V: Tensor, wind_speed: Tensor
              ) -> tuple[list[list[Tensor]], Tensor, list]:
-        """States (per farm), voltage set points (..., n) and the wind-speed terms for the
-        bus voltages ``V`` (..., n) of the power flow."""
+        """States (per farm), voltage set points (..., n) and the wind-speed terms at the bus
+        voltages ``V`` (..., n) of the power flow."""
         states, v_set, terms = [], [], []
-        for k, (farm, rotor, kinds) in enumerate(zip(self.farms, rotors, self._kinds,
-                                                     strict=True)):
+        for k, (h, eq) in enumerate(zip(self.handlers, eqs, strict=True)):
             try:
-                eq = {**rotor, **wind.grid_equilibrium(farm, rotor, V[..., k])}
+                s, vs, t = h.init(eq, V[..., k], wind_speed[..., k], self.dtype)
             except ValueError as exc:
                 raise ValueError(f"farm {self.names[k]!r}: {exc}") from exc
-            states.append([eq[n].to(self.dtype).expand(V.shape[:-1]) for n in kinds])
-            v_set.append(eq["V_set"].to(self.dtype))
-            v = wind_speed[..., k]
-            on = bool(((v >= farm.v_cut_in) & (v <= farm.v_cut_out)).all())
-            terms.append(wind.speed_terms(farm, v, assume_on=on))
+            states.append(s)
+            v_set.append(vs)
+            terms.append(t)
         return states, torch.stack(v_set, -1), terms
 
-    # ---- network and rates ---------------------------------------------------------------
-    def currents(self, states: list[list[Tensor]], terms: list) -> list[tuple[Tensor, Tensor]]:
-        """Each farm's converter currents ``(I_p, I_q)`` [pu of its rating], each (...)."""
-        out = []
-        for farm, s, kinds, t in zip(self.farms, states, self._kinds, terms, strict=True):
-            ip, iq = wind.converter_currents(farm, s[kinds.index("I_p")], s[kinds.index("I_q")])
-            if t.on is not None:
-                ip, iq = ip * t.on, iq * t.on
-            out.append((ip, iq))
-        return out
+    def terms(self, wind_speed: Tensor) -> list:
+        """The farms' wind-speed factors at the wind speeds (..., n) (during a wind change)."""
+        return [h.module.speed_terms(h.farm, wind_speed[..., k])
+                for k, h in enumerate(self.handlers)]
 
-    def injection(self, v: Tensor, currents: list[tuple[Tensor, Tensor]]
-                  ) -> tuple[Tensor, Tensor]:
+    # ---- network and rates ---------------------------------------------------------------
+    def pre(self, states: list[list[Tensor]], terms: list) -> list:
+        """What each farm's injection needs from its states (before the network solve)."""
+        return [h.pre(s, t) for h, s, t in zip(self.handlers, states, terms, strict=True)]
+
+    def injection(self, v: Tensor, pre: list) -> tuple[Tensor, Tensor]:
         """Injected currents (..., n, 2) [system base] at the farm-bus voltages ``v``
         (..., n, 2) and their derivatives (..., n, 2, 2)."""
-        I, J = [], []
-        for k, (farm, (ip, iq)) in enumerate(zip(self.farms, currents, strict=True)):
-            vr, vi = v[..., k, 0], v[..., k, 1]
-            m = vr * vr + vi * vi
-            floor = farm.V_current_min
-            sigma = m.clamp_min(floor * floor).rsqrt()
-            cr, ci = ip * (farm.S_rated * sigma), -iq * (farm.S_rated * sigma)
-            ir, ii = cr * vr - ci * vi, ci * vr + cr * vi
-            C = torch.stack(torch.broadcast_tensors(torch.stack((cr, -ci), -1),
-                                                    torch.stack((ci, cr), -1)), -2)
-            # d(sigma)/dV = -sigma^3 V^T above the floor (sigma = 1/|V|)
-            w = torch.where(m > floor * floor, sigma * sigma, torch.zeros_like(m))
-            cv = torch.stack((ir, ii), -1)
-            vv = torch.stack((vr, vi), -1)
-            I.append(cv)
-            J.append(C - w[..., None, None] * cv[..., :, None] * vv[..., None, :])
+        I, J = zip(*(h.injection(v[..., k, :], p) for k, (h, p) in
+                     enumerate(zip(self.handlers, pre, strict=True))), strict=True)
         batch = torch.broadcast_shapes(*(i.shape[:-1] for i in I))
         return (torch.stack([i.expand(*batch, 2) for i in I], -2),
                 torch.stack([j.expand(*batch, 2, 2) for j in J], -3))
 
-    def rates(self, states: list[list[Tensor]], currents: list[tuple[Tensor, Tensor]],
-              v: Tensor, V_set: Tensor, terms: list) -> tuple[list[list[Tensor]], Tensor, Tensor]:
+    def rates(self, states: list[list[Tensor]], pre: list, v: Tensor, V_set: Tensor,
+              terms: list) -> tuple[list[list[Tensor]], Tensor, Tensor]:
         """Each farm's state rates and the powers it delivers ``(P, Q)`` (..., n) [pu, system
         base] at the solved farm-bus voltages ``v`` (..., n, 2)."""
         out, P, Q = [], [], []
-        for k, (farm, s, cur, t) in enumerate(zip(self.farms, states, currents, terms,
-                                                  strict=True)):
-            V = torch.linalg.vector_norm(v[..., k, :], dim=-1)
-            sigma = V.clamp_min(farm.V_current_min).reciprocal()
-            rates, p_del, q_del = wind.grid_rates(farm, s, cur, V, sigma, V_set[..., k], t)
+        for k, (h, s, p, t) in enumerate(zip(self.handlers, states, pre, terms, strict=True)):
+            rates, p_del, q_del = h.rates(s, p, v[..., k, :], V_set[..., k], t)
             out.append(rates)
-            P.append(p_del * farm.S_rated)
-            Q.append(q_del * farm.S_rated)
-        batch = torch.broadcast_shapes(*(p.shape for p in P))
-        return out, torch.stack([p.expand(batch) for p in P], -1), torch.stack(
-            [q.expand(batch) for q in Q], -1)
+            P.append(p_del)
+            Q.append(q_del)
+        batch = torch.broadcast_shapes(*(torch.as_tensor(p).shape for p in P + Q))
+        return (out, torch.stack([torch.as_tensor(p).expand(batch) for p in P], -1),
+                torch.stack([torch.as_tensor(q).expand(batch) for q in Q], -1))

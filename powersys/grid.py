@@ -60,6 +60,10 @@ __all__ = ["GridModel", "GridOperatingPoint", "NetworkSolveError", "PowerFlow", 
 logger = logging.getLogger(__name__)
 
 
+#: power-flow rounds at most for farms whose steady output depends on their bus voltage
+_FARM_ROUNDS = 30
+
+
 class NetworkSolveError(RuntimeError):
     """The network equations did not converge (e.g. a voltage collapse after a disturbance)."""
 
@@ -81,7 +85,7 @@ class PowerFlow:
     wind_speed : Tensor, shape (..., n_farm)
         The farms' wind speeds [m/s].
     farm_rotors : tuple of dict
-        Each farm's rotor equilibrium at its wind speed (:func:`powersys.wind.equilibrium`).
+        Each farm's steady state at its wind speed (and bus voltage, for a SCIG farm).
     """
 
     result: loadflow.LoadFlowResult
@@ -708,6 +712,7 @@ class GridModel:
               status: Tensor | None = None, fault: Tensor | None = None,
               load_scale: Tensor | None = None, torque_offset: Tensor | None = None,
               u_exc: Tensor | None = None, u_tcsc: Tensor | None = None,
+              wind_dv: Tensor | None = None,
               iterations: int | None = None) -> tuple[Tensor, dict[str, Tensor]]:
         """State derivatives at ``x``.
 
@@ -726,6 +731,8 @@ class GridModel:
             Added to each exciter's voltage error (besides the loops' outputs).
         u_tcsc : Tensor, shape (..., n_tcsc), optional
             Added to each TCSC's control input (besides the loops' outputs).
+        wind_dv : Tensor, shape (..., n_farm), optional
+            Wind-speed deviations of the farms from the operating point's [m/s].
         iterations : int, optional
             Fixed Newton iterations (simulation); None: solve to convergence (linearisation).
 
@@ -769,9 +776,10 @@ class GridModel:
             injections.append((loads.bus, load_injection))
         if self.farm_group is not None:
             f_states = self.farm_group.split(farm_block)
-            f_currents = self.farm_group.currents(f_states, op.farm_terms)
-            injections.append((self.farm_bus, lambda vb: self.farm_group.injection(
-                vb, f_currents)))
+            f_terms = (op.farm_terms if wind_dv is None else
+                       self.farm_group.terms(op.flow.wind_speed + wind_dv))
+            f_pre = self.farm_group.pre(f_states, f_terms)
+            injections.append((self.farm_bus, lambda vb: self.farm_group.injection(vb, f_pre)))
         if iterations is not None and not injections:
             iterations = 1  # a linear network: one Newton step is its exact solution
         v = self.solve_network(v_guess, net, I_src, Y_g, injections, iterations=iterations)
@@ -858,9 +866,9 @@ class GridModel:
             rates.append(grp.rates(s, u_t))
         aux = {"v": v, "Pe": Pe_all, "Vt": Vt, "efd": efd}
         if self.farm_group is not None:
-            f_rates, P_f, Q_f = self.farm_group.rates(f_states, f_currents,
+            f_rates, P_f, Q_f = self.farm_group.rates(f_states, f_pre,
                                                      v[..., self.farm_bus, :], op.farm_V_set,
-                                                     op.farm_terms)
+                                                     f_terms)
             rates.append(f_rates)
             aux["P_farm"], aux["Q_farm"] = P_f, Q_f
         if self.loops:
@@ -955,11 +963,6 @@ class GridModel:
         Q_load = zeros.index_add(-1, self.load_bus, Q_each)
         Q_spec = zeros.index_add(-1, self.gen_bus, Q_fixed.expand(*batch, self.n_gen)) - Q_load
         wind_speed = wind_speed.expand(*batch, len(sys.farms))
-        rotors: list = []
-        if self.farm_group is not None:
-            P_f, Q_f, rotors = self.farm_group.steady_output(wind_speed)
-            P_spec = P_spec.index_add(-1, self.farm_bus, P_f)
-            Q_spec = Q_spec.index_add(-1, self.farm_bus, Q_f)
         inf = math.inf
         q_min, q_max = [0.0] * n, [0.0] * n
         for g in gens:
@@ -969,21 +972,31 @@ class GridModel:
                 q_max[i] += inf if g.Q_max is None else g.Q_max
         limited = any(math.isfinite(q) for q in q_min + q_max)
         Y = self.admittance()  # the TCSCs at their X_0
-        try:
-            result = loadflow.newton_raphson(
-                Y, self._long(types), P_spec - P_load, Q_spec, V_spec, self._real(theta),
-                Q_min=self._real(q_min) if limited else None,
-                Q_max=self._real(q_max) if limited else None, Q_load=Q_load,
-                tol=(1e-12 if dt == torch.float64 else 1e-6) if tol is None else tol,
-                max_iter=max_iter)
-        except loadflow.LoadFlowError as err:
-            bus = sys.bus_names[err.bus_index]
+        # the farms' steady outputs; a SCIG farm's depends on its bus voltage, so the power flow
+        # is repeated with the farms at the last solution's voltages until these agree
+        V_farm = torch.ones(*batch, len(sys.farms), dtype=dt, device=dev)
+        steady: list = []
+        P_f = Q_f = None
+        for _ in range(_FARM_ROUNDS):
+            P_inj, Q_inj = P_spec, Q_spec
+            if self.farm_group is not None:
+                P_new, Q_new, steady = self.farm_group.steady_output(wind_speed, V_farm)
+                settled = P_f is not None and bool(
+                    ((P_new - P_f).abs().amax() < 1e-12) & ((Q_new - Q_f).abs().amax() < 1e-12))
+                P_f, Q_f = P_new, Q_new
+                P_inj = P_spec.index_add(-1, self.farm_bus, P_f)
+                Q_inj = Q_spec.index_add(-1, self.farm_bus, Q_f)
+                if settled:
+                    break
+            result = self._newton(Y, types, P_inj - P_load, Q_inj, V_spec, theta, q_min,
+                                  q_max, limited, Q_load, tol, max_iter)
+            if self.farm_group is None or not self.farm_group.voltage_dependent:
+                break
+            V_farm = result.V[..., self.farm_bus].detach()
+        else:
             raise loadflow.LoadFlowError(
-                f"power flow of system {sys.name!r} did not converge: largest mismatch "
-                f"{err.mismatch:.3g} pu at bus {bus!r}"
-                + (f" (batch element {err.batch_index})" if err.batch_index else "")
-                + "; the loading may lie beyond the network's transfer limit",
-                err.batch_index, err.bus_index, err.mismatch, err.failures) from err
+                f"power flow of system {sys.name!r}: the voltage-dependent farms' outputs did "
+                f"not settle in {_FARM_ROUNDS} rounds", (), int(self.farm_bus[0]), math.inf, [])
         # each generator's share of its bus's generation (injection plus load)
         share = torch.zeros(n, dtype=dt, device=dev).index_add(0, self.gen_bus, self.gen_scale)
         weight = self.gen_scale / share[self.gen_bus]
@@ -993,7 +1006,27 @@ class GridModel:
             Q_bus = Q_bus.index_add(-1, self.farm_bus, -Q_f)
         P_gen_out = P_bus[..., self.gen_bus] * weight
         Q_gen_out = Q_bus[..., self.gen_bus] * weight
-        return PowerFlow(result, P_gen_out, Q_gen_out, P_each, Q_each, wind_speed, tuple(rotors))
+        return PowerFlow(result, P_gen_out, Q_gen_out, P_each, Q_each, wind_speed, tuple(steady))
+
+    def _newton(self, Y, types, P_spec, Q_spec, V_spec, theta, q_min, q_max, limited, Q_load,
+                tol, max_iter) -> loadflow.LoadFlowResult:
+        """:func:`powersys.loadflow.newton_raphson` with the error naming the bus."""
+        sys = self.system
+        try:
+            return loadflow.newton_raphson(
+                Y, self._long(types), P_spec, Q_spec, V_spec, self._real(theta),
+                Q_min=self._real(q_min) if limited else None,
+                Q_max=self._real(q_max) if limited else None, Q_load=Q_load,
+                tol=(1e-12 if self.dtype == torch.float64 else 1e-6) if tol is None else tol,
+                max_iter=max_iter)
+        except loadflow.LoadFlowError as err:
+            bus = sys.bus_names[err.bus_index]
+            raise loadflow.LoadFlowError(
+                f"power flow of system {sys.name!r} did not converge: largest mismatch "
+                f"{err.mismatch:.3g} pu at bus {bus!r}"
+                + (f" (batch element {err.batch_index})" if err.batch_index else "")
+                + "; the loading may lie beyond the network's transfer limit",
+                err.batch_index, err.bus_index, err.mismatch, err.failures) from err
 
     # ---- equilibrium ------------------------------------------------------------------
     def operating_point(self, flow: PowerFlow | None = None) -> GridOperatingPoint:

@@ -475,15 +475,18 @@ class FarmSite(_Validated):
     """A wind farm of the study's models at a bus, with its wind speed.
 
     ``farm`` is a :class:`powersys.params.WindFarm` (the type-3 farm, docs/model.md section
-    4b) or :class:`powersys.params.SCIGFarm`; its ``S_rated`` is its rating on the system base
-    [pu]. ``wind_speed`` [m/s] fixes the operating point (the power flow injects the farm's
-    steady output at it); a power flow may override it per operating point.
+    4b; with ``grid_side=False`` the legacy constant-power farm) or
+    :class:`powersys.params.SCIGFarm`; its ``S_rated`` is its rating on the system base [pu].
+    ``wind_speed`` [m/s] fixes the operating point (the power flow injects the farm's steady
+    output at it); a power flow may override it per operating point.
     """
 
     name: str
     bus: str
     farm: WindFarm | SCIGFarm = field(default_factory=WindFarm)
     wind_speed: float = 12.0  #: [m/s]
+    #: the legacy farm's constant power becomes a constant admittance below this voltage [pu]
+    V_low: float = 0.7
 
     def _validate(self) -> None:
         from .params import check_wind_speed
@@ -494,6 +497,9 @@ class FarmSite(_Validated):
             raise ParameterTypeError(f"FarmSite {self.name!r}: farm must be a WindFarm or a "
                                      f"SCIGFarm, got {self.farm!r}")
         check_wind_speed(self.wind_speed, f"FarmSite {self.name!r}: wind_speed")
+        if not 0.0 < self.V_low < 1.0:
+            raise ValueError(f"FarmSite {self.name!r}: V_low must lie in (0, 1) pu, got "
+                             f"{self.V_low!r}")
 
 
 # ---------------------------------------------------------------------------------- system

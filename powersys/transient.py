@@ -6,7 +6,9 @@ Events (docs/network.md section 5) act at instants on the integration grid:
   fault; ``x`` small: bolted);
 * :class:`BranchTrip` — a line or transformer taken out of (or put back into) service;
 * :class:`LoadStep` — a load's ``P`` and ``Q`` scaled (every ZIP share alike);
-* :class:`TorqueStep` — a change of a machine's mechanical torque [pu, machine base].
+* :class:`TorqueStep` — a change of a machine's mechanical torque [pu, machine base];
+* :class:`WindChange` — a farm's wind-speed deviation over time: a step, a ``(1 - cos)`` gust
+  or a piecewise-linear series (the SMIB study's wind disturbances).
 
 Between events the network is fixed; every RK4 stage solves the network equations with
 :attr:`GridModel.step_iterations` Newton iterations from the last solution, and at each event the
@@ -17,6 +19,7 @@ operating points and differentiable.
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,7 +30,7 @@ from torch import Tensor
 from .grid import GridModel, GridOperatingPoint
 from .params import real_in_range
 
-__all__ = ["BusFault", "BranchTrip", "LoadStep", "TorqueStep", "TransientResult",
+__all__ = ["BusFault", "BranchTrip", "LoadStep", "TorqueStep", "WindChange", "TransientResult",
            "simulate_system"]
 
 logger = logging.getLogger(__name__)
@@ -90,7 +93,67 @@ class TorqueStep:
         real_in_range(self.delta, "TorqueStep.delta")
 
 
-Event = BusFault | BranchTrip | LoadStep | TorqueStep
+@dataclass(frozen=True, eq=False)
+class WindChange:
+    """The wind-speed deviation of farm ``farm`` [m/s] as a function of time.
+
+    Build it with :meth:`step`, :meth:`gust` or :meth:`series`; deviations add up where a farm
+    has several. The farm's wind-dependent factors are evaluated at every RK4 stage's time, as
+    the SMIB simulator does.
+    """
+
+    farm: str
+    kind: str
+    t0: float = 0.0
+    amplitude: float = 0.0
+    duration: float = 1.0
+    times: tuple[float, ...] = ()
+    values: tuple[float, ...] = ()
+
+    @classmethod
+    def step(cls, farm: str, t: float, dv: float) -> WindChange:
+        """A step of ``dv`` [m/s] at ``t`` [s] (``t`` on the integration grid)."""
+        return cls(farm, "step", real_in_range(t, "WindChange.step t", 0.0),
+                   real_in_range(dv, "WindChange.step dv"))
+
+    @classmethod
+    def gust(cls, farm: str, t0: float, amplitude: float, duration: float) -> WindChange:
+        """``amplitude/2 (1 - cos(2π (t - t0)/duration))`` for ``t0 <= t <= t0 + duration``."""
+        return cls(farm, "gust", real_in_range(t0, "WindChange.gust t0", 0.0),
+                   real_in_range(amplitude, "WindChange.gust amplitude"),
+                   real_in_range(duration, "WindChange.gust duration", 0.0, low_open=True))
+
+    @classmethod
+    def series(cls, farm: str, times, values) -> WindChange:
+        """The linear interpolation of ``(times, values)`` (copied now, so a later change of
+        the arrays does not change the run), 0 before the first time, the last value after."""
+        t = [real_in_range(v, "WindChange.series times", 0.0) for v in times]
+        d = [real_in_range(v, "WindChange.series values") for v in values]
+        if len(t) < 2 or len(t) != len(d) or any(b <= a for a, b in zip(t, t[1:])):
+            raise ValueError("WindChange.series needs two or more strictly increasing times, "
+                             "one value each")
+        if d[0] != 0.0:
+            raise ValueError(f"WindChange.series must start at a deviation of 0 (the run starts "
+                             f"at the equilibrium), got {d[0]!r} at t = {t[0]!r} s")
+        return cls(farm, "series", times=tuple(t), values=tuple(d))
+
+    def at(self, t: float) -> float:
+        """The deviation [m/s] at time ``t`` [s]."""
+        if self.kind == "step":
+            return self.amplitude if t >= self.t0 else 0.0
+        if self.kind == "gust":
+            x = min(max((t - self.t0) / self.duration, 0.0), 1.0)
+            return 0.5 * self.amplitude * (1.0 - math.cos(2.0 * math.pi * x))
+        if t <= self.times[0]:
+            return 0.0
+        if t >= self.times[-1]:
+            return self.values[-1]
+        k = next(i for i, tk in enumerate(self.times) if tk > t)
+        t0, t1, v0, v1 = self.times[k - 1], self.times[k], self.values[k - 1], self.values[k]
+        return v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+
+
+Event = BusFault | BranchTrip | LoadStep | TorqueStep | WindChange
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,8 +230,8 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     ----------
     op : GridOperatingPoint
         The equilibrium (any batch shape) the run starts from.
-    events : sequence of BusFault, BranchTrip, LoadStep, TorqueStep
-        Their instants must lie on the grid ``k dt``.
+    events : sequence of BusFault, BranchTrip, LoadStep, TorqueStep, WindChange
+        Their instants must lie on the grid ``k dt`` (a wind step's too).
     t_end, dt : float
         Horizon and step [s].
     record_every : int
@@ -226,6 +289,17 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     times: list[float] = []
     setting = _Setting(model, op)
     kwargs = setting.kwargs()
+    winds = [e for e in events if isinstance(e, WindChange)]
+    farm_names = [f.name for f in model.system.farms]
+
+    def wind_at(t: float) -> Tensor | None:
+        if not winds:
+            return None
+        dv = [0.0] * len(farm_names)
+        for w in winds:
+            dv[farm_names.index(w.farm)] += w.at(t)
+        return torch.tensor(dv, dtype=op.x0.dtype, device=op.x0.device)
+
     Pe = None
     for k in range(n_steps + 1):
         changed = k == 0 and x0 is not None
@@ -234,17 +308,20 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
             changed = True
         if changed:
             kwargs = setting.kwargs()
-            _, aux0 = model.rates(x, op, v_guess=v, iterations=None, **kwargs)
+            _, aux0 = model.rates(x, op, v_guess=v, iterations=None, wind_dv=wind_at(k * dt),
+                                  **kwargs)
             v = aux0["v"].detach() if not x.requires_grad else aux0["v"]
         if k % record_every == 0 or k == n_steps:
-            _, aux = model.rates(x, op, v_guess=v, iterations=model.step_iterations, **kwargs)
+            _, aux = model.rates(x, op, v_guess=v, iterations=model.step_iterations,
+                                 wind_dv=wind_at(k * dt), **kwargs)
             Pe = aux["Pe"]
             records.append((x, aux["v"], Pe))
             times.append(k * dt)
         if k == n_steps:
             break
         x_last, v_last = x, v
-        x, v = _rk4(model, op, x, v, dt, kwargs)
+        dvs = (wind_at(k * dt), wind_at((k + 0.5) * dt), wind_at((k + 1) * dt))
+        x, v = _rk4(model, op, x, v, dt, kwargs, dvs)
         bad = ~torch.isfinite(x).all(-1) | ((x[..., omega] - 1.0).abs() > speed_limit).any(-1)
         if bool(bad.any()):
             new = bad & ~diverged
@@ -262,12 +339,15 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
                            model.reference, op.delta_ref.expand(batch), diverged)
 
 
-def _rk4(model: GridModel, op, x, v, dt, kwargs):
+def _rk4(model: GridModel, op, x, v, dt, kwargs, dvs):
     it = model.step_iterations
-    k1, a1 = model.rates(x, op, v_guess=v, iterations=it, **kwargs)
-    k2, a2 = model.rates(x + 0.5 * dt * k1, op, v_guess=a1["v"], iterations=it, **kwargs)
-    k3, a3 = model.rates(x + 0.5 * dt * k2, op, v_guess=a2["v"], iterations=it, **kwargs)
-    k4, a4 = model.rates(x + dt * k3, op, v_guess=a3["v"], iterations=it, **kwargs)
+    d0, d1, d2 = dvs
+    k1, a1 = model.rates(x, op, v_guess=v, iterations=it, wind_dv=d0, **kwargs)
+    k2, a2 = model.rates(x + 0.5 * dt * k1, op, v_guess=a1["v"], iterations=it, wind_dv=d1,
+                         **kwargs)
+    k3, a3 = model.rates(x + 0.5 * dt * k2, op, v_guess=a2["v"], iterations=it, wind_dv=d1,
+                         **kwargs)
+    k4, a4 = model.rates(x + dt * k3, op, v_guess=a3["v"], iterations=it, wind_dv=d2, **kwargs)
     return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), a4["v"]
 
 
@@ -296,9 +376,13 @@ def _schedule(model: GridModel, events, dt: float, n_steps: int) -> dict[int, li
             system.generator(event.generator)
             ks = (_on_grid(event.t, dt, "TorqueStep.t"),)
             out.setdefault(ks[0], []).append(("torque", event))
+        elif isinstance(event, WindChange):
+            if event.farm not in {f.name for f in system.farms}:
+                raise KeyError(f"system {system.name!r} has no farm {event.farm!r}")
+            ks = (_on_grid(event.t0, dt, "WindChange.step t") if event.kind == "step" else 0,)
         else:
-            raise TypeError(f"events must be BusFault, BranchTrip, LoadStep or TorqueStep, got "
-                            f"{event!r}")
+            raise TypeError(f"events must be BusFault, BranchTrip, LoadStep, TorqueStep or "
+                            f"WindChange, got {event!r}")
         if max(ks) > n_steps:
             raise ValueError(f"{event!r} acts after t_end")
     return out

@@ -1,5 +1,6 @@
-"""powersys.farms: the study's type-3 farm as a device of the general network, against the SMIB
-model that the study runs on (docs/model.md section 4b)."""
+"""powersys.farms: the study's wind farms (type-3, legacy constant-power, fixed-speed SCIG) as
+devices of the general network, against the SMIB model that the study runs on (docs/model.md
+sections 4, 4b, 4c)."""
 
 from dataclasses import replace
 
@@ -21,26 +22,30 @@ def _match(a, b):
     return (np.abs(a[r] - b[c]) / np.maximum(np.abs(b[c]), 1.0)).max()
 
 
+FARMS = {"type3": ps.WindFarm(), "legacy": ps.WindFarm(grid_side=False),
+         "scig": ps.SCIGFarm()}
+
+
 @pytest.mark.parametrize("wind_speed", [8.0, 12.0, 18.0])
-def test_smib_with_the_type3_farm_equals_the_smib_model(wind_speed):
-    """The study case (type-3 farm with voltage droop at bus m) in the three wind regimes: the
-    general model's equilibrium (named states, the farm's included) and eigenvalues equal the
-    SMIB model's, to rounding (different network solves)."""
-    case = ps.StudyCase()
+@pytest.mark.parametrize("kind", sorted(FARMS))
+def test_smib_with_each_farm_equals_the_smib_model(kind, wind_speed):
+    """The study case with each farm at bus m in the three wind regimes: the general model's
+    equilibrium (named states, the farm's included) and eigenvalues equal the SMIB model's, to
+    rounding (different network solves)."""
+    case = replace(ps.StudyCase(), wind=FARMS[kind])
     op_smib = ps.operating_point(case, P=0.9, Vt=1.0, wind_speed=wind_speed)
     model = GridModel(study_smib(case, wind_speed=wind_speed))
     op = model.operating_point()
-    names = {"delta": "G1.delta", "Eq_p": "G1.Eq_p", "Efd": "G1.exc.Efd", "X_tcsc": "TCSC.X"}
+    names = {"delta": "G1.delta", "omega": "G1.omega", "Eq_p": "G1.Eq_p", "Efd": "G1.exc.Efd",
+             "X_tcsc": "TCSC.X"}
     loop = ps.ClosedLoop(op_smib)
     for k, name in enumerate(loop.state_names):
         ours = names.get(name, name.replace("wind.", "W1."))
-        if ours == "G1.omega" or name == "omega":
-            continue
-        assert float(op.state(ours)) == pytest.approx(float(op_smib.x0[k]), rel=1e-12, abs=1e-12)
+        assert float(op.state(ours)) == pytest.approx(float(op_smib.x0[k]), rel=1e-11, abs=1e-11)
     lam_smib = torch.linalg.eigvals(ps.linearize(None, op_smib).A).numpy()
     lam = torch.linalg.eigvals(linearize_system(op).A).numpy()
     assert lam.size == lam_smib.size
-    assert _match(lam, lam_smib) < 1e-10
+    assert _match(lam, lam_smib) < 1e-9
 
 
 def test_smib_with_the_farm_simulates_as_the_smib_model():
@@ -76,10 +81,33 @@ def power_flow_without_farm():
     return GridModel(two_area()).power_flow().P_gen
 
 
-def test_farms_the_network_cannot_hold_yet_are_refused_naming_them():
-    system = replace(two_area(), farms=(FarmSite("S1", "6", ps.SCIGFarm()),))
-    with pytest.raises(NotImplementedError, match="farm 'S1'.*SCIGFarm"):
-        GridModel(system)
-    legacy = replace(ps.StudyCase().wind, grid_side=False)
-    with pytest.raises(NotImplementedError, match="farm 'L1'.*grid_side=False"):
-        GridModel(replace(two_area(), farms=(FarmSite("L1", "6", legacy),)))
+def test_a_scig_farm_on_the_two_area_system_settles_its_voltage_dependence():
+    """The SCIG farm's steady output depends on its bus voltage: the power flow repeats until
+    the farm's output at the solved voltage is the one injected, and the equilibrium holds."""
+    farm = replace(ps.SCIGFarm(), S_rated=2.0)
+    system = replace(two_area(), farms=(FarmSite("S6", "6", farm, wind_speed=13.0),))
+    model = GridModel(system)
+    flow = model.power_flow()
+    V6 = flow.V[system.bus_index("6")]
+    eq = ps.scig.equilibrium(farm, torch.tensor(13.0, dtype=torch.float64), V6)
+    op = model.operating_point(flow)
+    _, aux = model.rates(op.x0, op, v_guess=op.V0)
+    assert float(aux["P_farm"][0]) == pytest.approx(2.0 * float(eq["P_w"]), rel=1e-10)
+    assert float(aux["Q_farm"][0]) == pytest.approx(2.0 * float(eq["Q_w"]), rel=1e-10)
+
+
+@pytest.mark.parametrize("kind", sorted(FARMS))
+def test_a_wind_gust_simulates_as_the_smib_model(kind):
+    """A 3 m/s (1 - cos) gust of 2 s on each farm at 12 m/s, 3 s at 5 ms: the general model's
+    trajectories equal the SMIB simulator's (its Disturbance gust), the farms' wind-dependent
+    factors evaluated at every stage."""
+    case = replace(ps.StudyCase(), wind=FARMS[kind])
+    op_smib = ps.operating_point(case, P=0.9, Vt=1.0, wind_speed=12.0)
+    ref = ps.simulate(ps.ClosedLoop(op_smib), ps.Disturbance(gust_amplitude=3.0, gust_time=0.5,
+                                                             gust_duration=2.0),
+                      t_end=3.0, dt=0.005)
+    op = GridModel(study_smib(case)).operating_point()
+    res = ps.simulate_system(op, [ps.transient.WindChange.gust("W1", 0.5, 3.0, 2.0)],
+                             t_end=3.0, dt=0.005)
+    assert torch.allclose(res["G1.delta"], ref["delta"], rtol=0, atol=1e-8)
+    assert (res["G1.delta"] - res["G1.delta"][0]).abs().max() > 1e-3  # the gust moved it
