@@ -30,8 +30,10 @@ nav:
       - Reference: reference/torchanfis.md
   - powersys:
       - Model: model.md
+      - Networks: network.md
       - Wind farm: wind.md
       - Kundur examples: kundur.md
+      - Validation (ANDES): validation.md
       - Modal analysis: modal.md
       - GA and metrics: ga_metrics.md
       - API: api_powersys.md

@@ -1,6 +1,6 @@
 """Shipped systems: Kundur's two-area system, the WSCC/IEEE 9-bus system and the study SMIB.
 
-Every number is the source's (docs/network.md section 6 lists them with their sources):
+Every number is the source's (docs/network.md section 7 lists them with their sources):
 
 * :func:`two_area` — Kundur (1994), Example 12.6 and Fig. E12.8 (§12.8): 11 buses, four 900 MVA
   machines, 230 kV lines, loads and shunt capacitors at buses 7 and 9, 60 Hz, on a 100 MVA base.

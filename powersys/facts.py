@@ -20,6 +20,8 @@ class TCSCGroup(_Group):
     ``x - clip(X, X_min, X_max)`` (:class:`powersys.system.TCSCDevice`)."""
 
     param_class = TCSCDevice
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("Ts",)
     state_kinds = ("X",)
 
     def init(self) -> dict[str, Tensor]:

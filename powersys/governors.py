@@ -155,6 +155,8 @@ class TGOV1Group(GovernorGroup):
     """
 
     param_class = TGOV1
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("T1", "T3")
     state_kinds = ("LAG_y", "LL_x")
 
     def init(self, torque0: Tensor) -> tuple[dict[str, Tensor], Tensor]:

@@ -41,7 +41,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import torch
 from torch import Tensor
@@ -60,6 +60,8 @@ __all__ = ["GridModel", "GridOperatingPoint", "NetworkSolveError", "PowerFlow", 
 logger = logging.getLogger(__name__)
 
 
+#: the farms' pole time constants [s] (those a farm model has; fastest_time_constant)
+_FARM_TIME_CONSTANTS = ("T_conv", "T_pitch", "T_q", "T_rv", "T_g", "T_antiwindup")
 #: power-flow rounds at most for farms whose steady output depends on their bus voltage
 _FARM_ROUNDS = 30
 
@@ -369,17 +371,21 @@ class GridModel:
         return len(self.generator_names)
 
     def fastest_time_constant(self) -> tuple[float, str]:
-        """The smallest time constant of the devices [s] and ``"<device>.<parameter>"``
+        """The smallest pole time constant of the devices [s] and ``"<device>.<parameter>"``
         naming it (an explicit integrator needs a step well below it; RK4 is stable for
-        ``dt < 2.78 T`` on a mode ``-1/T``)."""
-        best = (float("inf"), "")
+        ``dt < 2.78 T`` on a mode ``-1/T``). Zero time constants (bypassed blocks) and the
+        controllers' own time constants are not counted."""
+        best = (math.inf, "")
         for grp in self._groups:
-            for f in fields(grp.param_class):
-                if f.name.startswith("T") and isinstance(getattr(grp, f.name, None), Tensor):
-                    values = getattr(grp, f.name)
-                    k = int(torch.argmin(values))
-                    if float(values[k]) < best[0]:
-                        best = (float(values[k]), f"{grp.names[k]}.{f.name}")
+            for name in grp.time_constants:
+                for device, value in zip(grp.names, getattr(grp, name).tolist(), strict=True):
+                    if 0.0 < value < best[0]:
+                        best = (value, f"{device}.{name}")
+        for site in self.system.farms:
+            for name in _FARM_TIME_CONSTANTS:
+                value = getattr(site.farm, name, 0.0)
+                if 0.0 < value < best[0]:
+                    best = (value, f"{site.name}.{name}")
         return best
 
     def index(self, name: str) -> int:
@@ -997,16 +1003,30 @@ class GridModel:
             raise loadflow.LoadFlowError(
                 f"power flow of system {sys.name!r}: the voltage-dependent farms' outputs did "
                 f"not settle in {_FARM_ROUNDS} rounds", (), int(self.farm_bus[0]), math.inf, [])
-        # each generator's share of its bus's generation (injection plus load)
-        share = torch.zeros(n, dtype=dt, device=dev).index_add(0, self.gen_bus, self.gen_scale)
-        weight = self.gen_scale / share[self.gen_bus]
+        # each generator's output: a PV/PQ generator its own P (a PQ one its Q too); a bus's
+        # remaining generation (its injection plus its load, less its farms) shared among its
+        # slack (P) and voltage-holding (Q) generators in proportion to their ratings
         P_bus, Q_bus = result.P + P_load, result.Q + Q_load
         if self.farm_group is not None:
             P_bus = P_bus.index_add(-1, self.farm_bus, -P_f)
             Q_bus = Q_bus.index_add(-1, self.farm_bus, -Q_f)
-        P_gen_out = P_bus[..., self.gen_bus] * weight
-        Q_gen_out = Q_bus[..., self.gen_bus] * weight
+        slack = self._real([float(g.control == "slack") for g in gens])
+        pq = self._real([float(g.control == "PQ") for g in gens])
+        P_set = P_gen.expand(*batch, self.n_gen) * (1.0 - slack)
+        Q_set = Q_fixed * pq
+        P_rest = P_bus - zeros.index_add(-1, self.gen_bus, P_set)
+        Q_rest = Q_bus - zeros.index_add(-1, self.gen_bus, Q_set.expand(*batch, self.n_gen))
+        P_gen_out = P_set + P_rest[..., self.gen_bus] * self._share(slack)
+        Q_gen_out = Q_set + Q_rest[..., self.gen_bus] * self._share(1.0 - pq)
         return PowerFlow(result, P_gen_out, Q_gen_out, P_each, Q_each, wind_speed, tuple(steady))
+
+    def _share(self, mask: Tensor) -> Tensor:
+        """Each generator's share (n_gen,) of its bus's remainder among the generators of that
+        bus with ``mask`` 1, in proportion to their ratings (0 for the others)."""
+        weight = self.gen_scale * mask
+        total = torch.zeros(self.n_bus, dtype=self.dtype, device=self.device).index_add(
+            0, self.gen_bus, weight)[self.gen_bus]
+        return torch.where(total > 0, weight / torch.where(total > 0, total, 1.0), 0.0)
 
     def _newton(self, Y, types, P_spec, Q_spec, V_spec, theta, q_min, q_max, limited, Q_load,
                 tol, max_iter) -> loadflow.LoadFlowResult:

@@ -43,6 +43,8 @@ class _Group:
     """The parameters of a group's devices as tensors ``(n_devices,)``, by field name."""
 
     param_class: ClassVar[type]
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants: ClassVar[tuple[str, ...]] = ()
     #: the per-device state names, in the order of the state vector
     state_kinds: ClassVar[tuple[str, ...]] = ()
 
@@ -145,6 +147,8 @@ class ClassicalGroup(MachineGroup):
     """Constant EMF ``E'`` behind ``R_a + j X'_d``; the EMF is an operating-point constant."""
 
     param_class = ClassicalMachine
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ()
     state_kinds = ("delta", "omega")
     has_field = False
 
@@ -175,6 +179,8 @@ class OneAxisGroup(MachineGroup):
     """The one-axis model: ``T'_d0 dE'_q/dt = E_fd - E'_q - (X_d - X'_d) I_d``."""
 
     param_class = OneAxisMachine
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("Td0_p",)
     state_kinds = ("delta", "omega", "Eq_p")
 
     @property
@@ -278,6 +284,8 @@ class GENROUGroup(MachineGroup):
     """
 
     param_class = GENROU
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("Td0_p", "Tq0_p", "Td0_pp", "Tq0_pp")
     state_kinds = ("delta", "omega", "Eq_p", "Ed_p", "psi_kd", "psi_kq")
 
     def __init__(self, names, params, *, dtype, device=None) -> None:
@@ -411,6 +419,8 @@ class StaticExciterGroup(ExciterGroup):
     """``T_A dE_fd/dt = K_A (V_ref - V_t + u) - E_fd``, non-windup limits on ``E_fd``."""
 
     param_class = StaticExciter
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("TA",)
     state_kinds = ("Efd",)
 
     def init(self, Vt, E_fd):
@@ -435,6 +445,8 @@ class SEXSGroup(ExciterGroup):
     then ``K/(1 + s T_E)`` with non-windup limits ``[E_min, E_max]`` (ANDES's SEXS)."""
 
     param_class = SEXS
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("TB", "TE")
     state_kinds = ("x_ll", "Efd")
 
     def init(self, Vt, E_fd):
@@ -460,6 +472,8 @@ class EXST1Group(ExciterGroup):
     ``T_F dx_f/dt = v_r - x_f``. The field-current term needs ``K_C = 0`` for now."""
 
     param_class = EXST1
+    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
+    time_constants = ("TR", "TA", "TB", "TF")
     state_kinds = ("v_m", "x_ll", "v_r", "x_f")
 
     def __init__(self, names, params, *, dtype, device=None) -> None:

@@ -3,8 +3,9 @@
 A :class:`System` lists buses, branches (π lines and transformers with off-nominal taps, each
 with its own ``in_service`` flag, so parallel circuits can be tripped one by one), shunts,
 voltage-dependent (ZIP) loads, generators with their machine model and exciter, and infinite
-buses (fixed-voltage slacks). It is data only: :func:`powersys.loadflow.solve_system` solves its
-power flow and :class:`powersys.grid.GridModel` builds its dynamics.
+buses (fixed-voltage slacks), TCSC devices on branches and wind farms at buses. It is data
+only: :class:`powersys.grid.GridModel` solves its power flow (:meth:`~powersys.grid.GridModel.
+power_flow`) and builds its dynamics.
 
 Units: the network data (branches, shunts, loads, generator set points ``P``, ``Q_min``,
 ``Q_max``) are per unit on the system base ``base_mva``; each machine's data (``H``, ``D``,
@@ -67,6 +68,20 @@ class SystemError_(ValueError):  # noqa: N801 - "SystemError" is a Python builti
     slack, an islanded bus, duplicate names); the message names the element."""
 
 
+class _Element(_Validated):
+    """A named element of a system: every validation error starts with ``"<Class> '<name>': "``
+    (a message that already names the element is left as it is)."""
+
+    def __post_init__(self) -> None:
+        try:
+            super().__post_init__()
+        except ValueError as exc:  # ParameterTypeError included (a TypeError and ValueError)
+            prefix = f"{type(self).__name__} {getattr(self, 'name', '?')!r}"
+            if str(exc).startswith(prefix):
+                raise
+            raise type(exc)(f"{prefix}: {exc}") from exc
+
+
 def _name(value: Any, label: str) -> str:
     if not isinstance(value, str) or not value or value != value.strip():
         raise ParameterTypeError(f"{label} must be a non-empty str without surrounding spaces, "
@@ -76,7 +91,7 @@ def _name(value: Any, label: str) -> str:
 
 # ---------------------------------------------------------------------------------- network
 @dataclass(frozen=True)
-class Bus(_Validated):
+class Bus(_Element):
     """A bus: its name, base voltage [kV] and the area it belongs to."""
 
     name: str
@@ -91,7 +106,7 @@ class Bus(_Validated):
 
 
 @dataclass(frozen=True)
-class Line(_Validated):
+class Line(_Element):
     """A π line between two buses (system base): series ``r + j x``, total charging ``b``."""
 
     name: str
@@ -108,7 +123,7 @@ class Line(_Validated):
 
 
 @dataclass(frozen=True)
-class Transformer(_Validated):
+class Transformer(_Element):
     """A two-winding transformer (system base): series ``r + j x`` behind an ideal transformer
     of ratio ``tap : 1`` and phase shift ``shift_deg`` on the ``from_bus`` side."""
 
@@ -140,7 +155,7 @@ def _check_branch(branch: Line | Transformer) -> None:
 
 
 @dataclass(frozen=True)
-class Shunt(_Validated):
+class Shunt(_Element):
     """A fixed shunt admittance ``g + j b`` at a bus [pu at 1 pu voltage]; ``b > 0`` is a
     capacitor (it supplies ``b V^2`` of reactive power)."""
 
@@ -167,7 +182,7 @@ def _mix(value: Any, label: str) -> tuple[float, float, float]:
 
 
 @dataclass(frozen=True)
-class Load(_Validated):
+class Load(_Element):
     """A voltage-dependent (ZIP) load consuming ``P + j Q`` at its power-flow voltage ``V0``.
 
     In the dynamics each part follows its law referenced to ``V0`` (as PSS/E and ANDES convert
@@ -198,7 +213,7 @@ class Load(_Validated):
 
 
 @dataclass(frozen=True)
-class InfiniteBus(_Validated):
+class InfiniteBus(_Element):
     """A bus held at ``V∠angle_deg`` in the power flow and in the dynamics (an ideal source)."""
 
     name: str
@@ -330,8 +345,8 @@ class StaticExciter(_Validated):
 @dataclass(frozen=True)
 class SEXS(_Validated):
     """The simplified excitation system SEXS (PSS/E, ANDES): lead-lag ``(1 + s T_A)/(1 + s T_B)``
-    with ``T_A = TA_TB T_B``, then ``K/(1 + s T_E)`` with windup output limits. With
-    ``TA_TB = 1`` it is the static exciter of the study with a windup limit."""
+    with ``T_A = TA_TB T_B``, then ``K/(1 + s T_E)`` with non-windup output limits. With
+    ``TA_TB = 1`` it is the study's static exciter (with a decoupled lead-lag state)."""
 
     model: ClassVar[str] = "sexs"
     TA_TB: float = 1.0
@@ -350,7 +365,8 @@ class SEXS(_Validated):
 class EXST1(_Validated):
     """IEEE ST1A / PSS/E EXST1 (as ANDES implements it): transducer lag ``T_R``, input limits,
     lead-lag ``(1 + s T_C)/(1 + s T_B)``, regulator ``K_A/(1 + s T_A)``, output limits reduced by
-    ``K_C X_ad I_fd`` and rate feedback ``s K_F/(1 + s T_F)``. With ``T_B = T_C``, ``K_F = 0`` it
+    ``K_C X_ad I_fd`` (``K_C = 0`` only, so far: the model refuses another value) and rate
+    feedback ``s K_F/(1 + s T_F)``. With ``T_B = T_C``, ``K_F = 0`` it
     is Kundur's "thyristor exciter with high transient gain" (Example 12.6)."""
 
     model: ClassVar[str] = "exst1"
@@ -385,7 +401,7 @@ EXCITER_MODELS: dict[str, type] = {cls.model: cls for cls in (StaticExciter, SEX
 
 # ---------------------------------------------------------------------------------- generator
 @dataclass(frozen=True)
-class Generator(_Validated):
+class Generator(_Element):
     """A synchronous generator at a bus: power-flow role, machine model and exciter.
 
     ``control``: ``"PV"`` (``P`` and ``V`` held; ``Q`` within ``[Q_min, Q_max]`` when given,
@@ -437,7 +453,7 @@ class Generator(_Validated):
 
 # ---------------------------------------------------------------------------------- FACTS
 @dataclass(frozen=True)
-class TCSCDevice(_Validated):
+class TCSCDevice(_Element):
     """A thyristor-controlled series capacitor in series with a line or transformer.
 
     The branch's reactance becomes ``x - X`` (``X > 0`` capacitive) with the first-order
@@ -471,7 +487,7 @@ FARM_MODELS: dict[str, type] = {"type3": WindFarm, "scig": SCIGFarm}
 
 
 @dataclass(frozen=True)
-class FarmSite(_Validated):
+class FarmSite(_Element):
     """A wind farm of the study's models at a bus, with its wind speed.
 
     ``farm`` is a :class:`powersys.params.WindFarm` (the type-3 farm, docs/model.md section
@@ -645,6 +661,15 @@ class System:
                 raise ValueError(f"TCSC {dev.name!r}: X_max ({dev.X_max}) must stay below the "
                                  f"reactance of branch {dev.branch!r} ({branch_x[dev.branch]}) "
                                  "so that the compensated reactance x - X remains positive")
+        held: dict[str, Generator] = {}
+        for g in self.generators:
+            if g.control == "PQ":
+                continue
+            other = held.setdefault(g.bus, g)
+            if other.V != g.V:
+                raise SystemError_(f"System {self.name!r}: generators {other.name!r} and "
+                                   f"{g.name!r} hold bus {g.bus!r} at different voltages "
+                                   f"({other.V} and {g.V} pu)")
         slack_buses = {g.bus for g in self.generators if g.control == "slack"}
         slack_buses |= {s.bus for s in self.infinite_buses}
         if not slack_buses:
@@ -781,4 +806,7 @@ def _model_from_dict(registry: Mapping[str, type], data: Any, label: str) -> Any
                          f"{sorted(names)}")
     if isinstance(kwargs.get("saturation"), list):
         kwargs["saturation"] = tuple(kwargs["saturation"])
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise type(exc)(f"{label} ({model}): {exc}") from exc

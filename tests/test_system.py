@@ -130,3 +130,25 @@ def test_reactive_limit_is_enforced_in_the_system_power_flow():
     assert float(flow.Q_gen[1]) == pytest.approx(0.0, abs=1e-9)
     assert float(flow.V[system.bus_index("2")]) < 1.025
     assert bool(flow.result.at_limit[system.bus_index("2")])
+
+
+def test_two_generators_on_one_bus_keep_their_own_set_points():
+    """Two PV generators on one bus deliver their own P (the bus's reactive output shared by
+    rating); a slack and a PV generator on one bus: the PV one its P, the slack the rest."""
+    sys9 = ieee9()
+    g2 = sys9.generator("G2")
+    twin = replace(g2, name="G2b", P=0.3, S_rated_mva=300.0)
+    gens = tuple(replace(g, P=1.33) if g.name == "G2" else g for g in sys9.generators) + (twin,)
+    flow = GridModel(replace(sys9, generators=gens)).power_flow()
+    ref = GridModel(sys9).power_flow()
+    assert flow.P_gen[1] == pytest.approx(1.33, abs=1e-12)
+    assert flow.P_gen[3] == pytest.approx(0.3, abs=1e-12)
+    total_q = float(flow.Q_gen[1] + flow.Q_gen[3])
+    assert total_q == pytest.approx(float(ref.Q_gen[1]), abs=1e-9)  # the same bus output
+    assert float(flow.Q_gen[3]) == pytest.approx(total_q * 300 / 400, rel=1e-12)
+    with pytest.raises(SystemError_, match="'G1' and 'G1b' hold bus '1' at different voltages"):
+        replace(sys9, generators=sys9.generators + (replace(g2, name="G1b", bus="1"),))
+    twin_slack_bus = replace(g2, name="G1b", bus="1", P=0.2, V=1.04)
+    flow = GridModel(replace(sys9, generators=sys9.generators + (twin_slack_bus,))).power_flow()
+    assert flow.P_gen[3] == pytest.approx(0.2, abs=1e-12)
+    assert float(flow.P_gen[0] + flow.P_gen[3]) == pytest.approx(float(ref.P_gen[0]), abs=1e-9)
