@@ -656,16 +656,20 @@ class GridModel:
         (..., m, 2, 2))`` (the loads' with a minus sign, the farms')."""
         n = self.n_bus
         free = (~self.fixed_bus)[:, None].to(v.dtype)
-        Yb = torch.zeros(*Y_g.shape[:-3], n, 2, 2, dtype=v.dtype, device=v.device)
-        Yb = Yb.index_add(-3, self.gen_bus, Y_g)
-        Ib = torch.zeros(*I_src.shape[:-2], n, 2, dtype=v.dtype, device=v.device)
-        Ib = Ib.index_add(-2, self.gen_bus, I_src)
-        for bus, fn in injections:
-            vb = v[..., bus, :]
-            I_i, J_i = fn(vb)
+        evaluated = [(bus, vb, *fn(vb)) for bus, fn in injections
+                     for vb in (v[..., bus, :],)]
+        batch = torch.broadcast_shapes(Y_g.shape[:-3], I_src.shape[:-2], v.shape[:-2],
+                                       net.L.shape[:-4],
+                                       *(J_i.shape[:-3] for _, _, _, J_i in evaluated))
+        Yb = torch.zeros(*batch, n, 2, 2, dtype=v.dtype, device=v.device)
+        Yb = Yb.index_add(-3, self.gen_bus, Y_g.expand(*batch, *Y_g.shape[-3:]))
+        Ib = torch.zeros(*batch, n, 2, dtype=v.dtype, device=v.device)
+        Ib = Ib.index_add(-2, self.gen_bus, I_src.expand(*batch, *I_src.shape[-2:]))
+        for bus, vb, I_i, J_i in evaluated:
             # F = (L + Y_g) v - I_src - I(v); linearised about v: -J_i in the Jacobian
-            Yb = Yb.index_add(-3, bus, -J_i)
-            Ib = Ib.index_add(-2, bus, I_i - (J_i @ vb[..., None])[..., 0])
+            rhs = I_i - (J_i @ vb[..., None])[..., 0]
+            Yb = Yb.index_add(-3, bus, -J_i.expand(*batch, *J_i.shape[-3:]))
+            Ib = Ib.index_add(-2, bus, rhs.expand(*batch, *rhs.shape[-2:]))
         Yb = Yb * free[..., None]
         # F = L v + Yb v - Ib_linearised - v_fixed, with the injections linearised around v
         eye = torch.eye(n, dtype=v.dtype, device=v.device)
@@ -846,16 +850,15 @@ class GridModel:
             pieces = [*dz_delay, dz]
             shape = torch.broadcast_shapes(*(p.shape[:-1] for p in pieces))
             loop_rates.append(torch.cat([p.expand(*shape, p.shape[-1]) for p in pieces], -1))
+            # the output on its port (its batch may be the controller's: a GA's population)
             kind, i = self._loop_ports[k]
+            ub = torch.broadcast_shapes(batch, u.shape)
+            width = len(self.exciter_names) if kind == "exciter" else len(self.tcsc_names)
+            add = torch.zeros(*ub, width, dtype=self.dtype, device=self.device).index_add(
+                -1, self._long([i]), u.expand(ub)[..., None])
             if kind == "exciter":
-                add = torch.zeros(*batch, len(self.exciter_names), dtype=self.dtype,
-                                  device=self.device)
-                add = add.index_add(-1, self._long([i]), u.expand(batch)[..., None])
                 u_e = add if u_e is None else u_e + add
             else:
-                add = torch.zeros(*batch, len(self.tcsc_names), dtype=self.dtype,
-                                  device=self.device)
-                add = add.index_add(-1, self._long([i]), u.expand(batch)[..., None])
                 u_t = add if u_t is None else u_t + add
         col = 0
         for grp, members, s, in zip(self.exciters, self.exciter_members, e_states, strict=True):

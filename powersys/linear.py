@@ -170,7 +170,8 @@ def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> L
     Returns
     -------
     LinearModel
-        ``A`` (..., n, n) with ``state_names`` the model's (its loops closed); inputs
+        ``A`` (..., n, n), the batch shape that of the operating points broadcast with the
+        loops' controller parameters, with ``state_names`` the model's (its loops closed); inputs
         ``"<gen>.u_exc"`` (each exciter's stabilising input, where a PSS adds its output),
         ``"<tcsc>.u_tcsc"`` (each TCSC's control input) and ``"<gen>.torque"`` (each machine's
         mechanical torque [pu, machine base]), additive to what the loops drive; outputs the
@@ -191,7 +192,11 @@ def linearize_system(op: GridOperatingPoint, *, create_graph: bool = False) -> L
     n, n_gen = model.n_states, model.n_gen
     n_exc, n_tcsc = len(model.exciter_names), len(model.tcsc_names)
     x0 = op.x0.detach()
-    batch = x0.shape[:-1]
+    # broadcast the equilibrium to the batch shape of the loops' controller parameters (a GA's
+    # population): the batch elements stay independent, as the Jacobian needs
+    dx0, _ = model.rates(x0, op, v_guess=op.V0)
+    batch = dx0.shape[:-1]
+    x0 = x0.expand(*batch, n).contiguous()
     z0 = torch.cat((x0, x0.new_zeros(*batch, n_exc + n_tcsc + n_gen)), -1)
     cuts = (n, n + n_exc, n + n_exc + n_tcsc)
 

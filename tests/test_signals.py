@@ -202,3 +202,39 @@ def test_a_delayed_loop_simulates_and_its_states_are_named():
                                  dt=0.001, record_every=50)
     assert not bool(res.diverged)
     assert float(res["TCSC1.X"][-1]) != pytest.approx(0.02, abs=1e-6)  # the POD acted
+
+
+def test_a_population_of_controllers_linearises_in_one_batch_with_gradients():
+    """The GA's use on any system: a TCSC damping controller on the two-area tie with a batch
+    of 6 gains gives 6 state matrices in one call, each equal to the single controller's, and
+    the damping of the inter-area mode is differentiable in the gain (autograd against central
+    differences)."""
+    system = _tie_tcsc_system()
+    K = torch.linspace(-1.0, 1.0, 6, dtype=torch.float64)
+    ll = LeadLag(K=K, Tw=10.0, T1=0.3, T2=0.1, T3=0.3, T4=0.1, trainable=("K",))
+    loop = Loop(ll, SpeedDifference("G1", "G3"), "TCSC1")
+    model = GridModel(system, loops=[loop])
+    op = model.operating_point()
+    A = linearize_system(op, create_graph=True).A
+    assert A.shape[0] == 6
+    single = LeadLag(K=float(K[4]), Tw=10.0, T1=0.3, T2=0.1, T3=0.3, T4=0.1)
+    A4 = linearize_system(GridModel(system, loops=[Loop(single, SpeedDifference("G1", "G3"),
+                                                        "TCSC1")]).operating_point()).A
+    assert torch.allclose(A[4].detach(), A4, rtol=1e-12, atol=1e-10)
+
+    def inter_area_damping(A):
+        lam = torch.linalg.eigvals(A)
+        band = (lam.imag > 2.0) & (lam.imag < 4.5)  # 0.3-0.7 Hz: the inter-area mode
+        zeta = -lam.real / lam.abs()
+        return torch.where(band, zeta, torch.full_like(zeta, 10.0)).amin(-1)
+
+    zeta = inter_area_damping(A)
+    (grad,) = torch.autograd.grad(zeta.sum(), ll.K)
+    h = 1e-6
+    for k in (1, 4):
+        fd = []
+        for sign in (1.0, -1.0):
+            c = LeadLag(K=float(K[k]) + sign * h, Tw=10.0, T1=0.3, T2=0.1, T3=0.3, T4=0.1)
+            m = GridModel(system, loops=[Loop(c, SpeedDifference("G1", "G3"), "TCSC1")])
+            fd.append(inter_area_damping(linearize_system(m.operating_point()).A))
+        assert float(grad[k]) == pytest.approx(float((fd[0] - fd[1]) / (2 * h)), rel=1e-5)
