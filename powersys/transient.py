@@ -223,7 +223,7 @@ def _on_grid(t: float, dt: float, what: str) -> int:
 
 def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_end: float = 10.0,
                     dt: float = 0.001, record_every: int = 1, speed_limit: float = 0.2,
-                    x0: Tensor | None = None) -> TransientResult:
+                    x0: Tensor | None = None, compile: bool = False) -> TransientResult:
     """Integrate the system from its equilibrium through ``events`` (batched RK4).
 
     Parameters
@@ -240,6 +240,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         A speed deviation beyond it [pu] flags the element as diverged.
     x0 : Tensor, shape (..., n_states), optional
         Start here instead of at the equilibrium (the network is solved for it first).
+    compile : bool
+        Run the RK4 step through ``torch.compile`` (one graph for the run's model and operating
+        point; the network's state between events and the wind deviations are its inputs). The
+        first call compiles (about 20 s for the study SMIB on this project's 2-core machine);
+        the step is then about twice as fast as eager (docs/benchmarks_sim.md). Same results to
+        rounding.
 
     Returns
     -------
@@ -321,7 +327,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
             break
         x_last, v_last = x, v
         dvs = (wind_at(k * dt), wind_at((k + 0.5) * dt), wind_at((k + 1) * dt))
-        x, v = _rk4(model, op, x, v, dt, kwargs, dvs)
+        if compile:
+            x, v = _compiled_step(model, op, dt)(x, v, kwargs["status"], kwargs["fault"],
+                                                 kwargs["load_scale"], kwargs["torque_offset"],
+                                                 *dvs)
+        else:
+            x, v = _rk4(model, op, x, v, dt, kwargs, dvs)
         bad = ~torch.isfinite(x).all(-1) | ((x[..., omega] - 1.0).abs() > speed_limit).any(-1)
         if bool(bad.any()):
             new = bad & ~diverged
@@ -337,6 +348,22 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
                            torch.stack(xs, -2), torch.stack(vs, -3), torch.stack(pes, -2),
                            model.state_names, model.generator_names, model.system.bus_names,
                            model.reference, op.delta_ref.expand(batch), diverged)
+
+
+def _compiled_step(model: GridModel, op: GridOperatingPoint, dt: float):
+    """The RK4 step of ``model`` at ``op`` through ``torch.compile`` (cached on the model, one
+    per operating point and step)."""
+    cache = model.__dict__.setdefault("_compiled_steps", {})
+    key = (id(op), dt)
+    if key not in cache:
+        def step(x, v, status, fault, load_scale, torque_offset, d0, d1, d2):
+            kwargs = {"status": status, "fault": fault, "load_scale": load_scale,
+                      "torque_offset": torque_offset}
+            return _rk4(model, op, x, v, dt, kwargs, (d0, d1, d2))
+
+        cache.clear()  # one run's graph at a time: an old operating point's is not reused
+        cache[key] = torch.compile(step, dynamic=False)
+    return cache[key]
 
 
 def _rk4(model: GridModel, op, x, v, dt, kwargs, dvs):

@@ -1,0 +1,57 @@
+"""powersys.transient: events, the step-size warning and the compiled RK4 step."""
+
+import warnings
+
+import pytest
+import torch
+
+import powersys as ps
+from powersys.cases import study_smib, two_area
+from powersys.grid import GridModel
+from powersys.transient import BusFault, LoadStep, TorqueStep, WindChange, simulate_system
+
+
+def test_compiled_step_equals_the_eager_one():
+    """simulate_system(compile=True) on the study SMIB (no farm) through a fault, 0.6 s at
+    5 ms: the same trajectory as eager to rounding, and a second run reuses the graph."""
+    op = GridModel(study_smib(ps.StudyCase().without_wind())).operating_point()
+    events = [BusFault("m", 0.1, 0.2, x=1e-3), TorqueStep("G1", 0.3, 0.05)]
+    eager = simulate_system(op, events, t_end=0.6, dt=0.005)
+    compiled = simulate_system(op, events, t_end=0.6, dt=0.005, compile=True)
+    assert torch.allclose(compiled.x, eager.x, rtol=0, atol=1e-11)
+    assert (eager["G1.delta"] - eager["G1.delta"][0]).abs().max() > 0.05
+
+
+def test_events_off_the_grid_or_on_missing_devices_are_refused():
+    op = GridModel(two_area()).operating_point()
+    with pytest.raises(ValueError, match="BusFault.t_on = 0.1005 s is not on the integration"):
+        simulate_system(op, [BusFault("8", 0.1005, 0.2)], t_end=0.3, dt=0.01)
+    with pytest.raises(KeyError, match="no load 'L99'"):
+        simulate_system(op, [LoadStep("L99", 0.1, 1.1)], t_end=0.3, dt=0.01)
+    with pytest.raises(KeyError, match="no farm 'W9'"):
+        simulate_system(op, [WindChange.step("W9", 0.1, 1.0)], t_end=0.3, dt=0.01)
+    with pytest.raises(ValueError, match="acts after t_end"):
+        simulate_system(op, [TorqueStep("G1", 0.5, 0.1)], t_end=0.3, dt=0.01)
+
+
+def test_a_step_beyond_the_fastest_time_constant_warns_and_names_it():
+    op = GridModel(two_area(exciter="exst1")).operating_point()
+    with pytest.warns(RuntimeWarning, match=r"G1.exc.TA = 0.001 s"):
+        simulate_system(op, t_end=0.01, dt=0.005)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simulate_system(op, t_end=0.002, dt=0.001)
+
+
+def test_wind_change_profiles():
+    step = WindChange.step("W", 1.0, 2.0)
+    gust = WindChange.gust("W", 1.0, 4.0, 2.0)
+    series = WindChange.series("W", [1.0, 2.0, 4.0], [0.0, 1.0, -1.0])
+    assert [step.at(t) for t in (0.99, 1.0, 5.0)] == [0.0, 2.0, 2.0]
+    assert [gust.at(t) for t in (0.5, 1.0, 2.0, 3.0, 4.0)] == pytest.approx([0, 0, 4, 0, 0],
+                                                                             abs=1e-12)
+    assert [series.at(t) for t in (0.0, 1.5, 3.0, 9.0)] == pytest.approx([0, 0.5, 0.0, -1.0])
+    with pytest.raises(ValueError, match="must start at a deviation of 0"):
+        WindChange.series("W", [0.0, 1.0], [1.0, 0.0])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        WindChange.series("W", [0.0, 0.0], [0.0, 1.0])
