@@ -10,12 +10,14 @@ Two measurements, CPU time of this process on one torch thread, interleaved roun
    scaled 0.95-1.05), Kundur's fault (bus 8, 100 ms, one 7-8 circuit tripped) at 1 ms for
    ``--t-two-area`` seconds, reported per simulated second; and, with ``--andes``, ANDES's TDS
    of the same case (one system, 10 s at 1 ms, from ``benchmarks/andes_xcheck.py``'s runner in
-   its own venv: wall and CPU time of the runner's TDS).
+   its own venv: wall and CPU time of the runner's TDS); with ``--compile`` also both SMIB
+   runs with ``compile=True`` (after their compilation).
 
 Usage::
 
     python3 benchmarks/grid_bench.py                 # both, no ANDES
     python3 benchmarks/grid_bench.py --andes         # with ANDES's TDS timing
+    python3 benchmarks/grid_bench.py --compile       # with both simulators compiled
     python3 benchmarks/grid_bench.py --batch 16 --rounds 1
 
 Prints a Markdown table and writes ``benchmarks/results/grid_bench.json``.
@@ -63,7 +65,14 @@ def smib_pair(batch: int, t_end: float):
     def general():
         ps.simulate_system(op, [TorqueStep("G1", 0.1, 0.045)], t_end=t_end, dt=0.005)
 
-    return smib, general
+    def smib_compiled():
+        ps.simulate(loop, dist, t_end=t_end, dt=0.005, compile=True)
+
+    def general_compiled():
+        ps.simulate_system(op, [TorqueStep("G1", 0.1, 0.045)], t_end=t_end, dt=0.005,
+                           compile=True)
+
+    return smib, general, smib_compiled, general_compiled
 
 
 def two_area_run(batch: int, t_end: float):
@@ -105,16 +114,22 @@ def main(argv=None) -> dict:
     ap.add_argument("--t-two-area", type=float, default=0.5)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--andes", action="store_true")
+    ap.add_argument("--compile", action="store_true", help="also time compile=True of both")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    smib, general = smib_pair(args.batch, args.t_smib)
+    smib, general, smib_c, general_c = smib_pair(args.batch, args.t_smib)
     two = two_area_run(args.batch, args.t_two_area)
     smib(), general(), two()  # warm-up
-    t_smib, t_gen, t_two = [], [], []
+    if args.compile:
+        smib_c(), general_c()  # the compilations
+    t_smib, t_gen, t_two, t_smib_c, t_gen_c = [], [], [], [], []
     for _ in range(args.rounds):
         t_smib.append(_cpu(smib))
         t_gen.append(_cpu(general))
         t_two.append(_cpu(two))
+        if args.compile:
+            t_smib_c.append(_cpu(smib_c))
+            t_gen_c.append(_cpu(general_c))
     ratios = [g / s for g, s in zip(t_gen, t_smib, strict=True)]
     out = {
         "date": time.strftime("%Y-%m-%d"), "torch": torch.__version__, "threads": 1,
@@ -125,6 +140,13 @@ def main(argv=None) -> dict:
         "two_area": {"t_end_s": args.t_two_area, "dt_s": 0.001, "cpu_s": t_two,
                      "cpu_s_per_simulated_s": statistics.median(t_two) / args.t_two_area},
     }
+    if args.compile:
+        ratios_c = [g / s for g, s in zip(t_gen_c, t_smib_c, strict=True)]
+        out["smib_compiled"] = {"smib_code_cpu_s": t_smib_c, "general_cpu_s": t_gen_c,
+                                "general_over_smib": ratios_c,
+                                "median_ratio": statistics.median(ratios_c),
+                                "general_compiled_over_smib_eager": statistics.median(
+                                    t_gen_c) / statistics.median(t_smib)}
     if args.andes:
         out["andes_two_area_10s"] = andes_tds_time()
     rows = [
@@ -136,6 +158,11 @@ def main(argv=None) -> dict:
         f"| two-area (EXST1), {args.batch} systems, per simulated second at 1 ms | "
         f"{out['two_area']['cpu_s_per_simulated_s']:.1f} s |",
     ]
+    if args.compile:
+        c = out["smib_compiled"]
+        rows.append(f"| SMIB compiled (compile=True), SMIB code / general code | "
+                    f"{statistics.median(t_smib_c):.3f} s / {statistics.median(t_gen_c):.3f} s "
+                    f"(ratio {c['median_ratio']:.1f}) |")
     if args.andes:
         a = out["andes_two_area_10s"]
         rows.append(f"| ANDES TDS, two-area, 1 system x 10 s at 1 ms | {a['cpu_s']:.1f} s CPU, "

@@ -243,9 +243,9 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     compile : bool
         Run the RK4 step through ``torch.compile`` (one graph for the run's model and operating
         point; the network's state between events and the wind deviations are its inputs). The
-        first call compiles (about 20 s for the study SMIB on this project's 2-core machine);
-        the step is then about twice as fast as eager (docs/benchmarks_sim.md). Same results to
-        rounding.
+        first call compiles (20-30 s for the study SMIB on this project's 2-core machine);
+        the step is then 1.8-2.4 times as fast as eager (docs/benchmarks_sim.md). Same results
+        to rounding.
 
     Returns
     -------

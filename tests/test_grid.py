@@ -393,3 +393,28 @@ def test_governed_dict_round_trip_and_equilibrium():
     assert "G1.gov.LAG_y" in model.state_names
     op = model.operating_point()  # checks every derivative vanishes
     assert op.pref.shape == (4,)
+
+
+def test_genrou_limit_follows_the_one_axis_trajectory():
+    """The one-axis limit of GENROU (X''_d = X'_d = X''_q, X'_q = X_q, small T''_q0) in the
+    time domain: a torque step on Kundur's two-area system (constant field voltage), 0.5 s at
+    1 ms; the rotor angles of the two models differ by O(T''_q0): the difference halves with
+    T''_q0 (4 ms -> 2 ms; its fast mode near -3.5/T''_q0 keeps RK4 at 1 ms stable)."""
+    base = two_area(machine="one_axis")
+    events = [ps.transient.TorqueStep("G1", 0.05, 0.05)]
+
+    def angles(system):
+        op = GridModel(system).operating_point()
+        return ps.simulate_system(op, events, t_end=0.5, dt=0.001,
+                                  record_every=50).angles_deg("G3")
+
+    a = angles(base)
+    swing = (a - a[:1]).abs().max()
+    assert swing > 0.5  # degrees: the step moved the rotors
+    errors = []
+    for tq in (4e-3, 2e-3):
+        gens = tuple(replace(g, machine=_one_axis_limit(replace(KUNDUR_GENROU, H=g.machine.H),
+                                                        tq)) for g in base.generators)
+        errors.append(float((angles(replace(base, generators=gens)) - a).abs().max()))
+    assert errors[1] < 1e-3 * swing
+    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.15)
