@@ -461,6 +461,7 @@ class GridModel:
         n = self.n_bus
         self._tcsc_flat = torch.cat([f * n + f, f * n + t, t * n + f, t * n + t])
         self._Y_static: tuple[Tensor | None, Tensor | None] = (None, None)
+        self._L_static: tuple[Tensor | None, _Network | None] = (None, None)
         g = [0.0] * self.n_bus
         bsh = [0.0] * self.n_bus
         for s in sys.shunts:
@@ -480,6 +481,11 @@ class GridModel:
         fixed = torch.zeros(self.n_bus, dtype=torch.bool, device=self.device)
         fixed[self.inf_bus] = True
         self.fixed_bus = fixed
+        all_buses = torch.arange(self.n_bus, device=self.device)
+        self._diag_blocks = self._block_positions(all_buses, all_buses)
+        self._load_blocks = self._block_positions(self.load_bus, self.load_bus)
+        f, t = self.br_from[self.tcsc_branch], self.br_to[self.tcsc_branch]
+        self._tcsc_blocks = self._block_positions(torch.cat([f, f, t, t]), torch.cat([f, t, f, t]))
 
     def branch_reactance(self, X_tcsc: Tensor | None = None) -> Tensor:
         """The branch reactances (..., n_branch) with the TCSCs' ``X`` (..., n_tcsc) in series
@@ -584,6 +590,73 @@ class GridModel:
         if len(self.inf_bus):
             v_fixed = v_fixed.index_copy(0, self.inf_bus, self.inf_V)
         return _Network(L, v_fixed)
+
+    def _real_network(self, status, fault, op, load_scale, X_tcsc) -> _Network:
+        """:meth:`_network` of :meth:`admittance` (the same matrix, to rounding) assembled in
+        real arithmetic for the state equations' hot path: the static part's block form cached
+        per branch status, the loads' impedance shares, the TCSC branches and the fault shunts
+        added as 2x2 blocks ``[[g, -b], [b, g]]`` (zero in the infinite buses' identity rows)."""
+        cached_status, cached = self._L_static
+        if cached is None or status is not cached_status:
+            cached = self._network(self._static_admittance(status))
+            self._L_static = (status, cached)
+        L = cached.L
+        n2 = 2 * self.n_bus
+        blocks, values = [], []
+        if op is not None and len(self.system.loads):
+            inv = op.load_V0.reciprocal() ** 2
+            if load_scale is not None:
+                inv = inv * load_scale
+            blocks.append(self._load_blocks)
+            values.append((op.load_P * self.load_pmix[:, 0] * inv,
+                           -op.load_Q * self.load_qmix[:, 0] * inv))
+        if self.tcscs:
+            blocks.append(self._tcsc_blocks)
+            values.append(self._tcsc_stamps_real(X_tcsc, status))
+        if fault is not None:
+            blocks.append(self._diag_blocks)
+            values.append((fault.real, fault.imag) if fault.is_complex() else fault)
+        if blocks:
+            flat, mask = torch.cat([b[0] for b in blocks]), torch.cat([b[1] for b in blocks])
+            gs = [v[0] for v in values]
+            bs = [v[1] for v in values]
+            batch = torch.broadcast_shapes(L.shape[:-4], *(t.shape[:-1] for t in gs + bs))
+            g = torch.cat([t.expand(*batch, t.shape[-1]) for t in gs], -1)
+            b = torch.cat([t.expand(*batch, t.shape[-1]) for t in bs], -1)
+            # each block [[g, -b], [b, g]]: four entries, masked in fixed rows
+            entries = torch.stack((g, -b, b, g), -1).flatten(-2) * mask
+            Lf = L.expand(*batch, *L.shape[-4:]).reshape(*batch, n2 * n2)
+            L = Lf.index_add(-1, flat, entries).reshape(*batch, *L.shape[-4:])
+        return _Network(L, cached.v_fixed)
+
+    def _tcsc_stamps_real(self, X_tcsc: Tensor | None, status: Tensor | None):
+        """``(g, b)`` (..., 4 n_tcsc) of :meth:`_tcsc_stamps`, in real arithmetic."""
+        k = self.tcsc_branch
+        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
+        r, x = self.br_r[k], self.br_x[k] - X
+        z2 = r * r + x * x
+        gs, bs = r / z2, -x / z2  # y_s
+        tap, half_b = self.br_tap[k], self.br_b[k] / 2
+        c, sn = torch.cos(self.br_shift[k]), torch.sin(self.br_shift[k])
+        st = self.br_status[k] if status is None else status[..., k]
+        g_tt, b_tt = gs, bs + half_b
+        g_ff, b_ff = g_tt / (tap * tap), b_tt / (tap * tap)
+        # -y_s e^{+j shift} / tap and -y_s e^{-j shift} / tap
+        g_ft, b_ft = -(gs * c - bs * sn) / tap, -(gs * sn + bs * c) / tap
+        g_tf, b_tf = -(gs * c + bs * sn) / tap, -(bs * c - gs * sn) / tap
+        g = torch.cat(torch.broadcast_tensors(*(v * st for v in (g_ff, g_ft, g_tf, g_tt))), -1)
+        b = torch.cat(torch.broadcast_tensors(*(v * st for v in (b_ff, b_ft, b_tf, b_tt))), -1)
+        return g, b
+
+    def _block_positions(self, rows: Tensor, cols: Tensor) -> tuple[Tensor, Tensor]:
+        """Flat positions (4 m,) of the 2x2 blocks at ``(rows, cols)`` in the (2n, 2n) real
+        matrix, entry-major per block ``(00, 01, 10, 11)``, and the mask (4 m,) that zeroes a
+        block in an infinite bus's row."""
+        n2 = 2 * self.n_bus
+        flat = torch.stack([(2 * rows + a) * n2 + 2 * cols + c for a in (0, 1) for c in (0, 1)],
+                           -1).flatten()
+        free = (~self.fixed_bus[rows]).to(self.dtype)
+        return flat, free.repeat_interleave(4)
 
     def _loads(self, op: GridOperatingPoint) -> _Loads:
         """Coefficients of the current and power shares, ``I = c V max(|V|, V_low)^(k-2)``."""
@@ -769,9 +842,7 @@ class GridModel:
             efd = efd.index_copy(-1, members, grp.output(s).expand(*batch, grp.n))
         X_tcsc = self.tcscs[0].output(t_states[0]) if self.tcscs else None
         I_src, Y_g, data = self._generator_terms(m_states, efd)
-        Y = self.admittance(status=status, fault=fault, op=op, load_scale=load_scale,
-                            X_tcsc=X_tcsc)
-        net = self._network(Y)
+        net = self._real_network(status, fault, op, load_scale, X_tcsc)
         injections = []
         loads = self._loads(op) if len(self.system.loads) else None
         if loads is not None and loads.c:
