@@ -244,8 +244,16 @@ def _tcsc_model_class():
     ``x - X0``: together they are the branch with ``x - X`` exactly, and at ``X = X0`` the
     injection is zero (the model runs in the dynamics only; the power flow sees ``x - X0``).
     """
-    from andes.core import (Algeb, ConstService, ExtAlgeb, ExtState, IdxParam, Model,
-                            ModelData, NumParam)
+    from andes.core import (
+        Algeb,
+        ConstService,
+        ExtAlgeb,
+        ExtState,
+        IdxParam,
+        Model,
+        ModelData,
+        NumParam,
+    )
     from andes.core.block import GainLimiter, LagAntiWindup, LeadLag, Washout
 
     class XcheckTCSCData(ModelData):

@@ -59,14 +59,13 @@ from .modal import ModalResult, label_modes, modal_analysis, plot_s_plane
 from .params import TCSC, Exciter, Generator, Network, SCIGFarm, StudyCase, WindFarm
 from .plant import ClosedLoop, Signals
 from .simulate import Disturbance, SimulationResult, simulate, standard_disturbances
-from .system import System
 from .stability import (
     CCTResult,
     PostDisturbanceEquilibrium,
     critical_clearing_time,
     post_disturbance_equilibrium,
 )
-from .transient import simulate_system
+from .system import System
 from .tracking import (
     ModeTrack,
     SwingMode,
@@ -77,6 +76,7 @@ from .tracking import (
     track_modes,
     track_swing_mode,
 )
+from .transient import simulate_system
 
 __all__ = [
     "ANFISController", "CCTResult", "CPSS", "ClosedLoop", "Disturbance", "Exciter", "Generator",

@@ -873,8 +873,7 @@ class GridModel:
         torque = op.torque.expand_as(Vt)
         if self.governors:
             speed = torch.zeros_like(Vt)
-            for grp, members, s in zip(self.machines, self.machine_members, m_states,
-                                       strict=True):
+            for members, s in zip(self.machine_members, m_states, strict=True):
                 speed = speed.index_copy(-1, members, s["omega"].expand(Vt[..., members].shape))
             for grp, members, s in zip(self.governors, self.governor_members, g_states,
                                        strict=True):

@@ -480,7 +480,8 @@ class EXST1Group(ExciterGroup):
         if any(p.KC != 0.0 for p in params):
             raise NotImplementedError(
                 "EXST1 with K_C != 0 (the field-current reduction of the ceiling) is not "
-                f"implemented yet: devices {[n for n, p in zip(names, params, strict=True) if p.KC]}")
+                "implemented yet: devices "
+                f"{[n for n, p in zip(names, params, strict=True) if p.KC]}")
         super().__init__(names, params, dtype=dtype, device=device)
 
     def init(self, Vt, E_fd):

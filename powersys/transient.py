@@ -129,7 +129,7 @@ class WindChange:
         the arrays does not change the run), 0 before the first time, the last value after."""
         t = [real_in_range(v, "WindChange.series times", 0.0) for v in times]
         d = [real_in_range(v, "WindChange.series values") for v in values]
-        if len(t) < 2 or len(t) != len(d) or any(b <= a for a, b in zip(t, t[1:])):
+        if len(t) < 2 or len(t) != len(d) or any(b <= a for a, b in zip(t, t[1:], strict=False)):
             raise ValueError("WindChange.series needs two or more strictly increasing times, "
                              "one value each")
         if d[0] != 0.0:

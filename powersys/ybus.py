@@ -174,7 +174,7 @@ def branch_admittances(r: Tensor, x: Tensor, b: Tensor | float = 0.0, tap: Tenso
     shape = _broadcast(named, "branch parameters r, x, b, tap, shift")
     dtype = _float_dtype(*named.values())
     r_, x_, b_, tap_, shift_ = (t.to(dtype).expand(shape) for t in named.values())
-    for name, t in zip(named, (r_, x_, b_, tap_, shift_)):
+    for name, t in zip(named, (r_, x_, b_, tap_, shift_), strict=True):
         _require_finite(t, name, "branch")
     zero = (r_.detach() == 0) & (x_.detach() == 0)
     if bool(zero.any()):
@@ -441,7 +441,7 @@ def islands(n_bus: int, from_idx: Tensor, to_idx: Tensor,
             i = parent[i]
         return i
 
-    for a, c, live in zip(f, t, on):
+    for a, c, live in zip(f, t, on, strict=True):
         if live:
             ra, rc = root(a), root(c)
             if ra != rc:

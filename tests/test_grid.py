@@ -23,9 +23,7 @@ from powersys.system import (
     Generator,
     Line,
     Load,
-    OneAxisMachine,
     System,
-    Transformer,
 )
 
 

@@ -6,6 +6,7 @@ decimals), scipy.optimize.fsolve from a different start, finite differences of f
 and torch.autograd.gradcheck.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -45,7 +46,7 @@ def test_two_bus_pq_load_against_the_quadratic():
     imaginary part gives E Im(V2) = Q r - P x."""
     r, x, E = 0.05, 0.4, 1.02
     loads = [(0.2, 0.05), (0.8, 0.3), (1.0, -0.2), (0.5, 0.5), (0.0, 0.0)]
-    P_L, Q_L = (np.array(v) for v in zip(*loads))
+    P_L, Q_L = (np.array(v) for v in zip(*loads, strict=True))
     Y = _two_bus(r, x)
     n = len(loads)
     res = newton_raphson(Y, torch.tensor([SLACK, PQ]),
@@ -142,7 +143,7 @@ def test_result_record_and_power_injections():
     np.testing.assert_allclose(res.Q.numpy()[2:], Q5.numpy()[2:], atol=1e-10)
     np.testing.assert_allclose(res.V.numpy()[:2], V5.numpy()[:2], atol=1e-12)
     assert not res.at_limit.any() and res.converged.item() and res.iterations.item() <= 6
-    with pytest.raises(Exception):  # frozen
+    with pytest.raises(dataclasses.FrozenInstanceError):
         res.V = res.V
 
 

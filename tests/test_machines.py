@@ -248,9 +248,9 @@ def _rk4(grp, s, omega, pref, t_end, dt, record=None):
     kinds = grp.state_kinds
     x = torch.stack([s[k] for k in kinds])
     def f(x):
-        r = grp.rates(dict(zip(kinds, x)), omega, pref)
+        r = grp.rates(dict(zip(kinds, x, strict=True)), omega, pref)
         return torch.stack([r[k] for k in kinds])
-    out = [grp.output(dict(zip(kinds, x)), omega)]
+    out = [grp.output(dict(zip(kinds, x, strict=True)), omega)]
     for _ in range(round(t_end / dt)):
         k1 = f(x)
         k2 = f(x + 0.5 * dt * k1)
@@ -258,8 +258,8 @@ def _rk4(grp, s, omega, pref, t_end, dt, record=None):
         k4 = f(x + dt * k3)
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         if record is not None:
-            out.append(grp.output(dict(zip(kinds, x)), omega))
-    return dict(zip(kinds, x)), torch.stack(out)
+            out.append(grp.output(dict(zip(kinds, x, strict=True)), omega))
+    return dict(zip(kinds, x, strict=True)), torch.stack(out)
 
 
 def test_tgov1_initialises_to_a_steady_state():

@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 import torch
-from scipy.optimize import linear_sum_assignment
 from matplotlib.figure import Figure
 from matplotlib.text import Annotation
+from scipy.optimize import linear_sum_assignment
 
 from powersys.modal import modal_analysis
 from powersys.modeshapes import (
@@ -184,7 +184,7 @@ def test_areas_fix_what_the_no_area_heuristic_gets_wrong():
     A, names = classical(M, K)
     result = analyse(A, names)
     lam_ref, V_ref = reference_modes(M, K)
-    for lam, v in zip(lam_ref[1:], V_ref.T[1:], strict=True):  # the two local modes
+    for v in V_ref.T[1:]:  # the two local modes
         a, b = expected_groups(v, threshold=0.1)
         assert min(len(a), len(b)) >= 2  # the reference itself shows the reach
     without = sorted(classify_modes(result, shape_threshold=0.1), key=lambda m: m.frequency_hz)
