@@ -615,7 +615,8 @@ class GridModel:
             values.append(self._tcsc_stamps_real(X_tcsc, status))
         if fault is not None:
             blocks.append(self._diag_blocks)
-            values.append((fault.real, fault.imag) if fault.is_complex() else fault)
+            values.append((fault.real, fault.imag) if fault.is_complex()
+                          else (fault[..., 0], fault[..., 1]))
         if blocks:
             flat, mask = torch.cat([b[0] for b in blocks]), torch.cat([b[1] for b in blocks])
             gs = [v[0] for v in values]
@@ -807,7 +808,8 @@ class GridModel:
         v_guess : Tensor, shape (..., n_bus, 2)
             Start of the network solve (the last solution).
         status, fault, load_scale
-            The network in force (:meth:`admittance`); default the pre-disturbance one.
+            The network in force (:meth:`admittance`; ``fault`` complex (..., n_bus) or as its
+            real and imaginary parts (..., n_bus, 2)); default the pre-disturbance one.
         torque_offset : Tensor, shape (..., n_gen), optional
             Added to each machine's mechanical torque [pu, machine base].
         u_exc : Tensor, shape (..., n_exc), optional

@@ -421,8 +421,8 @@ class _Setting:
     def __init__(self, model: GridModel, op: GridOperatingPoint) -> None:
         self.model, self.op = model, op
         self.status = model.br_status.clone()
-        self.fault = torch.zeros(model.n_bus, dtype=torch.complex128 if model.dtype ==
-                                 torch.float64 else torch.complex64, device=model.device)
+        # the fault shunts as (g, b) per bus: real, so a compiled step has no complex input
+        self.fault = torch.zeros(model.n_bus, 2, dtype=model.dtype, device=model.device)
         self.load_scale = torch.ones(len(model.system.loads), dtype=model.dtype,
                                      device=model.device)
         self.torque = torch.zeros(model.n_gen, dtype=model.dtype, device=model.device)
@@ -434,8 +434,10 @@ class _Setting:
         if kind in ("fault_on", "fault_off"):
             i = model.system.bus_index(event.bus)
             y = 1.0 / complex(event.r, event.x)
+            sign = 1.0 if kind == "fault_on" else -1.0
             self.fault = self.fault.clone()
-            self.fault[i] += y if kind == "fault_on" else -y
+            self.fault[i, 0] += sign * y.real
+            self.fault[i, 1] += sign * y.imag
         elif kind == "trip":
             self.status = self.status.clone()
             self.status[model.branch_names.index(event.branch)] = float(event.in_service)
