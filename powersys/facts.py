@@ -1,6 +1,6 @@
 """Vectorised FACTS devices of a multi-machine system: the TCSC on a branch.
 
-The group follows the device-group protocol of :mod:`powersys.machines` (parameters as tensors
+The group follows the device-group protocol of :mod:`powersys.devices` (parameters as tensors
 over the group's devices, states ``(..., n_devices)`` by kind).
 """
 
@@ -9,13 +9,13 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .machines import _Group, limited_rate
+from .devices import DeviceGroup, limited_rate
 from .system import TCSCDevice
 
 __all__ = ["TCSCGroup"]
 
 
-class TCSCGroup(_Group):
+class TCSCGroup(DeviceGroup):
     """``T_s dX/dt = X_0 + K_s u - X`` with non-windup limits; the branch reactance is
     ``x - clip(X, X_min, X_max)`` (:class:`powersys.system.TCSCDevice`)."""
 

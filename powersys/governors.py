@@ -10,10 +10,10 @@ group and :data:`GOVERNOR_MODELS` the ``model`` name to the parameter class.
 Everything is per unit on the machine's own base (the turbine rating is the machine's,
 ANDES's ``Tn = 0``).
 
-This module imports nothing of powersys but :mod:`powersys.params`, so that
-:mod:`powersys.system` can import its parameter classes (``Generator.governor``) without an
-import cycle (:mod:`powersys.machines` imports :mod:`powersys.system`); its group base
-therefore repeats the few lines of ``powersys.machines._Group``.
+This module imports nothing of powersys but :mod:`powersys.params` and :mod:`powersys.devices`
+(the group base, which imports no parameter module), so that :mod:`powersys.system` can import
+its parameter classes (``Generator.governor``) without an import cycle
+(:mod:`powersys.machines` imports :mod:`powersys.system`).
 
 The group protocol (what :class:`powersys.grid.GridModel` calls):
 
@@ -25,13 +25,13 @@ The group protocol (what :class:`powersys.grid.GridModel` calls):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
 import torch
 from torch import Tensor
 
+from .devices import DeviceGroup, limited_rate
 from .params import _require_nonnegative, _require_order, _require_positive, _Validated
 
 __all__ = ["TGOV1", "GOVERNOR_MODELS", "GovernorGroup", "TGOV1Group", "GOVERNOR_GROUPS"]
@@ -67,57 +67,9 @@ GOVERNOR_MODELS: dict[str, type] = {cls.model: cls for cls in (TGOV1,)}
 
 
 # ---------------------------------------------------------------------------------- groups
-def _limited_rate(x: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
-    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards
-    (``powersys.machines.limited_rate``)."""
-    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
-    return torch.where(x <= low, rate.clamp_min(0.0), rate)
-
-
-class GovernorGroup:
-    """Common part of the governor models: :meth:`init`, :meth:`output` and :meth:`rates`.
-
-    As ``powersys.machines._Group``: the parameters of the group's devices are tensors
-    ``(n_devices,)`` by field name; :attr:`state_names` are ``"<device>.<state>"``,
-    kind-major.
-
-    Parameters
-    ----------
-    names : sequence of str
-        The devices' names (the grid's ``"<generator>.gov"``).
-    params : sequence
-        Their parameter objects (instances of :attr:`param_class`).
-    dtype : torch.dtype
-    device : torch.device or str, optional
-    """
-
-    param_class: ClassVar[type]
-    #: the per-device state names, in the order of the state vector
-    state_kinds: ClassVar[tuple[str, ...]] = ()
-
-    def __init__(self, names: Sequence[str], params: Sequence, *, dtype: torch.dtype,
-                 device: torch.device | str | None = None) -> None:
-        self.names = tuple(names)
-        self.params = tuple(params)
-        for f in fields(self.param_class):
-            values = [getattr(p, f.name) for p in params]
-            if all(isinstance(v, float) for v in values):
-                setattr(self, f.name, torch.tensor(values, dtype=dtype, device=device))
-
-    @property
-    def n(self) -> int:
-        """Number of devices in the group."""
-        return len(self.names)
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """``"<device>.<state>"`` for every state of the group, kind-major."""
-        return tuple(f"{d}.{k}" for k in self.state_kinds for d in self.names)
-
-    @property
-    def n_states(self) -> int:
-        """Number of states of the whole group."""
-        return len(self.state_kinds) * self.n
+class GovernorGroup(DeviceGroup):
+    """Common part of the governor models (:class:`powersys.devices.DeviceGroup`):
+    :meth:`init`, :meth:`output` and :meth:`rates`."""
 
     def init(self, torque0: Tensor) -> tuple[dict[str, Tensor], Tensor]:
         """States and the power reference for the equilibrium torque ``torque0`` (..., n)."""
@@ -201,7 +153,7 @@ class TGOV1Group(GovernorGroup):
         ref = pref if paux is None else pref + paux
         pd = (ref - wd) / self.R
         lag = s["LAG_y"]
-        rate = _limited_rate(lag, (pd - lag) / self.T1, self.VMIN, self.VMAX)
+        rate = limited_rate(lag, (pd - lag) / self.T1, self.VMIN, self.VMAX)
         return {"LAG_y": rate, "LL_x": (self._lag_output(s) - s["LL_x"]) / self.T3}
 
 

@@ -49,8 +49,8 @@ from torch import Tensor
 from . import loadflow, ybus
 from .facts import TCSCGroup
 from .farms import FarmGroup
-from .governors import GOVERNOR_GROUPS, GovernorGroup
-from .machines import EXCITER_GROUPS, MACHINE_GROUPS, ExciterGroup, MachineGroup
+from .governors import GOVERNOR_GROUPS
+from .machines import EXCITER_GROUPS, MACHINE_GROUPS, ExciterGroup
 from .plant import Signals, prepare_controller
 from .signals import Loop, pade_rates
 from .system import System
@@ -245,36 +245,12 @@ class GridModel:
         self.generator_names = tuple(g.name for g in gens)
         self.gen_bus = self._long([system.bus_index(g.bus) for g in gens])
         self.gen_scale = self._real([g.S_rated_mva / system.base_mva for g in gens])
-        self.machines: list[MachineGroup] = []
-        self.machine_members: list[Tensor] = []  # generator indices of each group
-        for cls, group_cls in MACHINE_GROUPS.items():
-            members = [i for i, g in enumerate(gens) if type(g.machine) is cls]
-            if members:
-                self.machines.append(group_cls([gens[i].name for i in members],
-                                               [gens[i].machine for i in members],
-                                               dtype=dtype, device=device))
-                self.machine_members.append(self._long(members))
-        self.exciters: list[ExciterGroup] = []
-        self.exciter_members: list[Tensor] = []
-        exciter_names: list[str] = []
-        for cls, group_cls in EXCITER_GROUPS.items():
-            members = [i for i, g in enumerate(gens) if type(g.exciter) is cls]
-            if members:
-                self.exciters.append(group_cls([f"{gens[i].name}.exc" for i in members],
-                                               [gens[i].exciter for i in members],
-                                               dtype=dtype, device=device))
-                self.exciter_members.append(self._long(members))
-                exciter_names += [gens[i].name for i in members]
-        self.exciter_names = tuple(exciter_names)
-        self.governors: list[GovernorGroup] = []
-        self.governor_members: list[Tensor] = []
-        for cls, group_cls in GOVERNOR_GROUPS.items():
-            members = [i for i, g in enumerate(gens) if type(g.governor) is cls]
-            if members:
-                self.governors.append(group_cls([f"{gens[i].name}.gov" for i in members],
-                                                [gens[i].governor for i in members],
-                                                dtype=dtype, device=device))
-                self.governor_members.append(self._long(members))
+        self.machines, self.machine_members = self._device_groups(MACHINE_GROUPS, "machine", "")
+        self.exciters, self.exciter_members = self._device_groups(EXCITER_GROUPS, "exciter",
+                                                                  ".exc")
+        self.exciter_names = tuple(gens[int(i)].name for m in self.exciter_members for i in m)
+        self.governors, self.governor_members = self._device_groups(GOVERNOR_GROUPS, "governor",
+                                                                    ".gov")
         self.tcsc_names = tuple(t.name for t in system.tcscs)
         self.tcscs = ([TCSCGroup(self.tcsc_names, system.tcscs, dtype=dtype, device=device)]
                       if system.tcscs else [])
@@ -286,6 +262,22 @@ class GridModel:
         self._prepare_network()
         self._prepare_loops(loops)
         self._layout()
+
+    def _device_groups(self, registry: Mapping[type, type], attribute: str, suffix: str
+                       ) -> tuple[list, list[Tensor]]:
+        """One group per parameter class of the generators' ``attribute`` (their machine,
+        exciter or governor) found in ``registry``, its devices named ``"<generator><suffix>"``,
+        and each group's generator indices (system order)."""
+        gens = self.system.generators
+        groups, members = [], []
+        for cls, group_cls in registry.items():
+            found = [i for i, g in enumerate(gens) if type(getattr(g, attribute)) is cls]
+            if found:
+                groups.append(group_cls([gens[i].name + suffix for i in found],
+                                        [getattr(gens[i], attribute) for i in found],
+                                        dtype=self.dtype, device=self.device))
+                members.append(self._long(found))
+        return groups, members
 
     def _reference(self, reference: str | None) -> str | None:
         if reference == "auto":

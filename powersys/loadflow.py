@@ -82,12 +82,12 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import Tensor
 
 from .params import integer, real_in_range
+from .ybus import real_tensor
 
 __all__ = ["PQ", "PV", "SLACK", "LoadFlowError", "LoadFlowResult", "newton_raphson",
            "power_injections"]
@@ -209,23 +209,6 @@ def _residual(Y: Tensor, x: Tensor, x_spec: Tensor, P_spec: Tensor, Q_target: Te
 # --------------------------------------------------------------------------- input checks
 def _describe_index(index: tuple[int, ...]) -> str:
     return f"bus {index[-1]}" + (f" of batch element {index[:-1]}" if len(index) > 1 else "")
-
-
-def _as_tensor(value: Any, name: str, device: torch.device) -> Tensor:
-    if isinstance(value, Tensor):
-        if value.is_complex():
-            raise TypeError(f"{name} must be real, got a complex tensor ({value.dtype})")
-        if value.device != device:
-            raise ValueError(f"{name} is on {value.device}, Y on {device}")
-        return value
-    try:
-        out = torch.as_tensor(value, device=device)
-    except (TypeError, ValueError, RuntimeError) as exc:
-        raise TypeError(f"{name} must be a real tensor or array, got "
-                        f"{type(value).__name__}") from exc
-    if out.is_complex() or out.dtype == torch.bool:
-        raise TypeError(f"{name} must be real, got {out.dtype}")
-    return out
 
 
 def _check_bus_array(t: Tensor, name: str, n: int) -> None:
@@ -367,7 +350,7 @@ def newton_raphson(Y: Tensor, bus_type: Tensor, P_spec: Tensor, Q_spec: Tensor, 
     for name, value in inputs.items():
         if value is None:
             continue
-        t = _as_tensor(value, name, device)
+        t = real_tensor(value, name, device, allow_bool=False, others="Y")
         _check_bus_array(t, name, n)
         _check_values(t, name, allow_inf=name in ("Q_min", "Q_max"))
         arrays[name] = t

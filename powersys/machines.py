@@ -19,13 +19,12 @@ the machine's field current ``X_ad I_fd`` and give the field voltage ``E_fd``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import fields
 from typing import ClassVar
 
 import torch
 from torch import Tensor
 
+from .devices import DeviceGroup, limited_rate
 from .system import EXST1, GENROU, SEXS, ClassicalMachine, OneAxisMachine, StaticExciter
 
 __all__ = ["MachineGroup", "ClassicalGroup", "OneAxisGroup", "GENROUGroup", "ExciterGroup",
@@ -33,48 +32,8 @@ __all__ = ["MachineGroup", "ClassicalGroup", "OneAxisGroup", "GENROUGroup", "Exc
            "limited_rate", "quadratic_saturation"]
 
 
-def limited_rate(x: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
-    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards."""
-    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
-    return torch.where(x <= low, rate.clamp_min(0.0), rate)
-
-
-class _Group:
-    """The parameters of a group's devices as tensors ``(n_devices,)``, by field name."""
-
-    param_class: ClassVar[type]
-    #: the parameters that are the time constants of poles [s] (fastest_time_constant)
-    time_constants: ClassVar[tuple[str, ...]] = ()
-    #: the per-device state names, in the order of the state vector
-    state_kinds: ClassVar[tuple[str, ...]] = ()
-
-    def __init__(self, names: Sequence[str], params: Sequence, *, dtype: torch.dtype,
-                 device: torch.device | str | None = None) -> None:
-        self.names = tuple(names)
-        self.params = tuple(params)
-        for f in fields(self.param_class):
-            values = [getattr(p, f.name) for p in params]
-            if all(isinstance(v, float) for v in values):
-                setattr(self, f.name, torch.tensor(values, dtype=dtype, device=device))
-
-    @property
-    def n(self) -> int:
-        """Number of devices in the group."""
-        return len(self.names)
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """``"<device>.<state>"`` for every state of the group, kind-major."""
-        return tuple(f"{d}.{k}" for k in self.state_kinds for d in self.names)
-
-    @property
-    def n_states(self) -> int:
-        """Number of states of the whole group."""
-        return len(self.state_kinds) * self.n
-
-
 # --------------------------------------------------------------------------------- machines
-class MachineGroup(_Group):
+class MachineGroup(DeviceGroup):
     """Common part of the machine models: the rotor and the stator interface.
 
     Subclasses give ``state_kinds`` (always starting with ``delta``, ``omega``), the stator's
@@ -397,7 +356,7 @@ MACHINE_GROUPS: dict[type, type[MachineGroup]] = {
 
 
 # --------------------------------------------------------------------------------- exciters
-class ExciterGroup(_Group):
+class ExciterGroup(DeviceGroup):
     """Common part of the exciter models: :meth:`init`, :meth:`output` and :meth:`rates`."""
 
     def init(self, Vt: Tensor, E_fd: Tensor) -> tuple[dict[str, Tensor], Tensor]:

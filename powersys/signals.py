@@ -95,8 +95,8 @@ class SpeedDifference(Signal):
 
 
 @dataclass(frozen=True)
-class LinePower(Signal):
-    """The active power entering ``branch`` at its ``end`` (``"from"`` or ``"to"``) [pu]."""
+class _BranchSignal(Signal):
+    """A quantity of ``branch`` at its ``end`` (``"from"`` or ``"to"``)."""
 
     branch: str
     end: str = "from"
@@ -104,7 +104,13 @@ class LinePower(Signal):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.end not in ("from", "to"):
-            raise ValueError(f"LinePower.end must be 'from' or 'to', got {self.end!r}")
+            raise ValueError(f"{type(self).__name__}.end must be 'from' or 'to', got "
+                             f"{self.end!r}")
+
+
+@dataclass(frozen=True)
+class LinePower(_BranchSignal):
+    """The active power entering ``branch`` at its ``end`` (``"from"`` or ``"to"``) [pu]."""
 
     @property
     def label(self) -> str:
@@ -116,16 +122,8 @@ class LinePower(Signal):
 
 
 @dataclass(frozen=True)
-class LineCurrent(Signal):
+class LineCurrent(_BranchSignal):
     """The current magnitude entering ``branch`` at its ``end`` [pu]."""
-
-    branch: str
-    end: str = "from"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.end not in ("from", "to"):
-            raise ValueError(f"LineCurrent.end must be 'from' or 'to', got {self.end!r}")
 
     @property
     def label(self) -> str:

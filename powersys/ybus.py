@@ -39,7 +39,7 @@ from torch import Tensor
 
 from .params import integer
 
-__all__ = ["branch_admittances", "build_ybus", "kron_reduce", "islands"]
+__all__ = ["branch_admittances", "build_ybus", "kron_reduce", "islands", "real_tensor"]
 
 logger = logging.getLogger(__name__)
 
@@ -57,23 +57,28 @@ def _first_index(mask: Tensor) -> tuple[int, ...]:
     return tuple(int(i) for i in torch.nonzero(mask)[0].tolist())
 
 
-def _real_tensor(value: Any, name: str, device: torch.device | None = None) -> Tensor:
-    """``value`` as a real tensor (floating, or integer/bool to be promoted), else ``TypeError``."""
+def real_tensor(value: Any, name: str, device: torch.device | None = None, *,
+                allow_bool: bool = True, others: str = "the other inputs") -> Tensor:
+    """``value`` as a real tensor (floating, or integer/bool to be promoted), else ``TypeError``
+    naming ``name``; a tensor on another device than ``device`` raises ``ValueError`` (``others``
+    names what is on ``device``). ``allow_bool=False`` refuses a boolean array too."""
     if isinstance(value, Tensor):
-        if value.is_complex():
-            raise TypeError(f"{name} must be a real tensor, got a complex tensor "
-                            f"({value.dtype})")
+        if value.is_complex() or (not allow_bool and value.dtype == torch.bool):
+            raise TypeError(f"{name} must be a real tensor, got a {value.dtype} tensor")
         if device is not None and value.device != device:
-            raise ValueError(f"{name} is on {value.device}, the other inputs on {device}")
+            raise ValueError(f"{name} is on {value.device}, {others} on {device}")
         return value
     try:
         out = torch.as_tensor(value, device=device)
     except (TypeError, ValueError, RuntimeError) as exc:
         raise TypeError(f"{name} must be a real tensor or array, got "
                         f"{type(value).__name__}") from exc
-    if out.is_complex():
-        raise TypeError(f"{name} must be real, got complex values")
+    if out.is_complex() or (not allow_bool and out.dtype == torch.bool):
+        raise TypeError(f"{name} must be real, got {out.dtype}")
     return out
+
+
+
 
 
 def _float_dtype(*tensors: Tensor) -> torch.dtype:
@@ -165,9 +170,9 @@ def branch_admittances(r: Tensor, x: Tensor, b: Tensor | float = 0.0, tap: Tenso
     (tensor([0.-2.5000j]), tensor([0.+5.0000j]))
     """
     device = r.device if isinstance(r, Tensor) else None
-    named = {"r": _real_tensor(r, "r", device), "x": _real_tensor(x, "x", device),
-             "b": _real_tensor(b, "b", device), "tap": _real_tensor(tap, "tap", device),
-             "shift": _real_tensor(shift, "shift", device)}
+    named = {"r": real_tensor(r, "r", device), "x": real_tensor(x, "x", device),
+             "b": real_tensor(b, "b", device), "tap": real_tensor(tap, "tap", device),
+             "shift": real_tensor(shift, "shift", device)}
     if named["r"].dim() == 0 or named["x"].dim() == 0:
         raise ValueError("r and x must have shape (..., n_branch), got "
                          f"{tuple(named['r'].shape)} and {tuple(named['x'].shape)}")
@@ -271,7 +276,7 @@ def build_ybus(n_bus: int, from_idx: Tensor, to_idx: Tensor, r: Tensor, x: Tenso
         raise ValueError(f"the branch parameters must have n_branch = {n_branch} entries in "
                          f"their last dimension, got shape {tuple(y_ff.shape)}")
     if in_service is not None:
-        s = _real_tensor(in_service, "in_service", y_ff.device)
+        s = real_tensor(in_service, "in_service", y_ff.device)
         if s.dim() > 0 and s.shape[-1] not in (1, n_branch):
             raise ValueError(f"in_service must be broadcastable to (..., {n_branch}), got "
                              f"{tuple(s.shape)}")
@@ -291,7 +296,7 @@ def build_ybus(n_bus: int, from_idx: Tensor, to_idx: Tensor, r: Tensor, x: Tenso
         if value is None:
             shunt.append(None)
             continue
-        v = _real_tensor(value, name, y_ff.device)
+        v = real_tensor(value, name, y_ff.device)
         if v.dim() > 0 and v.shape[-1] not in (1, n):
             raise ValueError(f"{name} must have shape (..., n_bus) with n_bus = {n}, got "
                              f"{tuple(v.shape)}")

@@ -348,7 +348,8 @@ def test_tgov1_equilibrium_outside_the_valve_limits_is_refused():
 
 def test_governors_import_only_params_so_system_can_import_them():
     """powersys.system may import the governor parameter classes: governors imports no
-    powersys module but params (machines imports system, which would close a cycle)."""
+    powersys module but params and devices (machines imports system, which would close a
+    cycle)."""
     import ast
     import pathlib
 
@@ -357,7 +358,7 @@ def test_governors_import_only_params_so_system_can_import_them():
     tree = ast.parse(pathlib.Path(gov.__file__).read_text())
     local = {node.module for node in ast.walk(tree)
              if isinstance(node, ast.ImportFrom) and node.level == 1}
-    assert local == {"params"}
+    assert local == {"params", "devices"}
     grp = _govs(TGOV1(), TGOV1(R=0.04))
     assert grp.n == 2 and grp.n_states == 4
     assert grp.state_names == ("G0.gov.LAG_y", "G1.gov.LAG_y", "G0.gov.LL_x", "G1.gov.LL_x")

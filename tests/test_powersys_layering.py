@@ -71,8 +71,8 @@ def test_no_import_cycle_in_powersys():
 #: the layers of docs/index.md ("Architecture"): a module imports only its own and earlier ones
 LAYERS = (
     {"params", "network", "wind", "scig", "operating", "plant", "controllers", "equilibrium",
-     "simulate", "metrics", "system", "ybus", "loadflow", "machines", "governors", "facts",
-     "farms", "signals", "grid", "transient", "cases"},
+     "simulate", "metrics", "system", "ybus", "loadflow", "devices", "machines", "governors",
+     "facts", "farms", "signals", "grid", "transient", "cases"},
     {"linear", "modal", "modeshapes", "tracking", "stability", "objectives", "costs", "kundur"},
     {"design", "ga", "tuning", "training"},
 )
