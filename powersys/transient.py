@@ -244,7 +244,7 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         Run the RK4 step through ``torch.compile`` (one graph for the run's model and operating
         point; the network's state between events and the wind deviations are its inputs). The
         first call compiles (20-30 s for the study SMIB on this project's 2-core machine);
-        the step is then 1.8-2.4 times as fast as eager (docs/benchmarks_sim.md). Same results
+        the step is then 2.3-2.8 times as fast as eager (docs/benchmarks_sim.md). Same results
         to rounding.
 
     Returns
