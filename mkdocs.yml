@@ -17,6 +17,8 @@ plugins:
             show_root_heading: false
             heading_level: 3
             show_if_no_docstring: false
+            # a class's heading shows its constructor's signature (a dataclass: every field)
+            merge_init_into_class: true
 markdown_extensions:
   - admonition
   - toc:
