@@ -102,6 +102,7 @@ CASES = {
     "smib": [("AVR only", "study_smib", {"without_wind": True}, []),
              ("+ CPSS", "study_smib", {"without_wind": True}, [SMIB_CPSS]),
              ("+ TCSC lead-lag", "study_smib", {"without_wind": True}, [SMIB_TCSC_LEADLAG])],
+    "ieee9": [("classical", "ieee9", {}, [])],
 }
 
 
@@ -228,15 +229,19 @@ def tds_event(name: str, case: dict, t_end: float, h: float) -> dict:
     """The disturbance of case ``name``: a three-phase fault from t = 1 s to 1.1 s.
 
     Two-area: fault at bus 8 for 100 ms, one circuit 7-8 tripped (Kundur's disturbance).
-    SMIB: fault at the high-voltage side of the generator's transformer for 100 ms, one of
-    the parallel lines towards the infinite bus tripped (none if there is a single line).
-    The fault shunt is ANDES's default ``xf = 1e-4`` pu, ``rf = 0``.
+    IEEE 9-bus: fault at bus 7 for 100 ms, cleared by tripping line 5-7 (Anderson & Fouad's
+    Example 2.6 disturbance, 83.33 ms there). SMIB: fault at the high-voltage side of the
+    generator's transformer for 100 ms, one of the parallel lines towards the infinite bus
+    tripped (none if there is a single line). The fault shunt is ANDES's default
+    ``xf = 1e-4`` pu, ``rf = 0``.
     """
     event = {"t_end": t_end, "h": h, "t_fault": 1.0, "t_clear": 1.1, "xf": 1e-4, "rf": 0.0,
              "tol": 1e-6}
     if name == "two_area":
         lines = _lines_between(case, "7", "8")
         return dict(event, fault_bus="8", trip_line=lines[0] if len(lines) > 1 else None)
+    if name == "ieee9":
+        return dict(event, fault_bus="7", trip_line="L5-7")
     gen_bus = case["generators"][0]["bus"]
     hv = next((t["to_bus"] if t["from_bus"] == gen_bus else t["from_bus"]
                for t in case.get("transformers", []) if gen_bus in (t["from_bus"], t["to_bus"])),
