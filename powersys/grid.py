@@ -746,15 +746,20 @@ class GridModel:
 
     def solve_network(self, v0: Tensor, net: _Network, I_src: Tensor, Y_g: Tensor,
                       injections: Sequence = (), *, iterations: int | None = None,
-                      tol: float | None = None, max_iter: int = 30) -> Tensor:
+                      tol: float | None = None, max_iter: int = 30,
+                      on_failure: str = "raise") -> Tensor | tuple[Tensor, Tensor]:
         """Bus voltages (..., n_bus, 2) solving the network equations.
 
         With ``iterations`` a fixed number of Newton steps from ``v0`` (differentiable through
-        the steps; the simulator's mode). With ``tol`` iterate without gradient until the
-        largest residual is below ``tol`` (raising :class:`NetworkSolveError` after
-        ``max_iter``), then one step with the Jacobian held fixed, which gives the exact
-        derivative of the solution (the implicit function theorem).
+        the steps; the simulator's mode). Without, iterate without gradient until every batch
+        element's largest residual is below ``tol``, then take one step with the Jacobian held
+        fixed, which gives the exact derivative of the solution (the implicit function theorem).
+        An element that has not converged after ``max_iter`` steps raises
+        :class:`NetworkSolveError` (``on_failure="raise"``), or with ``on_failure="flag"`` keeps
+        its start ``v0`` and the call returns ``(v, converged)``, ``converged`` bool (...).
         """
+        if on_failure not in ("raise", "flag"):
+            raise ValueError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
         def step(v, detach_jacobian=False):
             F, J = self._residual_and_jacobian(v, net, I_src, Y_g, injections)
             Jm = J.flatten(-4, -3).flatten(-2, -1)
@@ -773,14 +778,23 @@ class GridModel:
             v = v0.detach()
             for _ in range(max_iter):
                 v_new, F = step(v)
-                if float(F.abs().amax()) < tol:
+                done = F.abs().flatten(-2).amax(-1) < tol  # per element (NaN: not done)
+                if bool(done.all()):
                     break
-                v = v_new
-            else:
-                raise NetworkSolveError(f"the network solution did not converge in {max_iter} "
-                                        f"Newton iterations (largest mismatch "
-                                        f"{float(F.abs().amax()):.3g} pu)")
+                v = torch.where(done[..., None, None], v, v_new)
+            if not bool(done.all()):
+                worst = F.abs().flatten(-2).amax(-1)
+                if on_failure == "raise":
+                    raise NetworkSolveError(
+                        f"the network solution did not converge in {max_iter} Newton "
+                        f"iterations for {int((~done).sum())} of {done.numel()} batch "
+                        f"element(s) (largest mismatch {float(worst.nan_to_num(math.inf).amax()):.3g}"
+                        " pu): a voltage collapse?")
+                v = torch.where(done[..., None, None], v, v0.detach().expand_as(v))
         v, _ = step(v, detach_jacobian=True)
+        if on_failure == "flag":
+            v = torch.where(done[..., None, None], v, v0.expand_as(v))
+            return v, done
         return v
 
     # ---- state equations --------------------------------------------------------------
@@ -788,8 +802,8 @@ class GridModel:
               status: Tensor | None = None, fault: Tensor | None = None,
               load_scale: Tensor | None = None, torque_offset: Tensor | None = None,
               u_exc: Tensor | None = None, u_tcsc: Tensor | None = None,
-              wind_dv: Tensor | None = None,
-              iterations: int | None = None) -> tuple[Tensor, dict[str, Tensor]]:
+              wind_dv: Tensor | None = None, iterations: int | None = None,
+              network_failure: str = "raise") -> tuple[Tensor, dict[str, Tensor]]:
         """State derivatives at ``x``.
 
         Parameters
@@ -812,6 +826,10 @@ class GridModel:
             Wind-speed deviations of the farms from the operating point's [m/s].
         iterations : int, optional
             Fixed Newton iterations (simulation); None: solve to convergence (linearisation).
+        network_failure : {"raise", "flag"}
+            With ``iterations=None``, an element whose network does not converge raises
+            :class:`NetworkSolveError`, or is reported in ``aux["network_converged"]`` (its
+            rates are then not meaningful).
 
         Returns
         -------
@@ -857,7 +875,12 @@ class GridModel:
             injections.append((self.farm_bus, lambda vb: self.farm_group.injection(vb, f_pre)))
         if iterations is not None and not injections:
             iterations = 1  # a linear network: one Newton step is its exact solution
-        v = self.solve_network(v_guess, net, I_src, Y_g, injections, iterations=iterations)
+        converged = None
+        if iterations is None and network_failure == "flag":
+            v, converged = self.solve_network(v_guess, net, I_src, Y_g, injections,
+                                              on_failure="flag")
+        else:
+            v = self.solve_network(v_guess, net, I_src, Y_g, injections, iterations=iterations)
         Vg = v[..., self.gen_bus, :]
         Vt = torch.linalg.vector_norm(Vg, dim=-1)
         rates: list[dict[str, Tensor]] = []
@@ -938,6 +961,8 @@ class GridModel:
         for grp, s in zip(self.tcscs, t_states, strict=True):
             rates.append(grp.rates(s, u_t))
         aux = {"v": v, "Pe": Pe_all, "Vt": Vt, "efd": efd}
+        if converged is not None:
+            aux["network_converged"] = converged
         if self.farm_group is not None:
             f_rates, P_f, Q_f = self.farm_group.rates(f_states, f_pre,
                                                      v[..., self.farm_bus, :], op.farm_V_set,

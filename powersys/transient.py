@@ -174,8 +174,9 @@ class TransientResult:
     delta_ref : Tensor, shape (...)
         The reference machine's angle [rad].
     diverged : Tensor, bool, shape (...)
-        True where the states left the finite range or a speed deviated by more than
-        ``speed_limit``; those elements are frozen at their last state before it from then on.
+        True where the states left the finite range, a speed deviated by more than
+        ``speed_limit``, or the network had no solution after an event (a voltage collapse);
+        those elements are frozen at their last state before it from then on.
     """
 
     t: Tensor
@@ -315,8 +316,14 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         if changed:
             kwargs = setting.kwargs()
             _, aux0 = model.rates(x, op, v_guess=v, iterations=None, wind_dv=wind_at(k * dt),
-                                  **kwargs)
+                                  network_failure="flag", **kwargs)
             v = aux0["v"].detach() if not x.requires_grad else aux0["v"]
+            lost = ~aux0["network_converged"].expand(batch) & ~diverged
+            if bool(lost.any()):
+                logger.warning("simulate_system: the network of %d element(s) has no solution "
+                               "at t = %.4f s (a voltage collapse); they are flagged diverged",
+                               int(lost.sum()), k * dt)
+                diverged = diverged | lost
         if k % record_every == 0 or k == n_steps:
             _, aux = model.rates(x, op, v_guess=v, iterations=model.step_iterations,
                                  wind_dv=wind_at(k * dt), **kwargs)
@@ -334,12 +341,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         else:
             x, v = _rk4(model, op, x, v, dt, kwargs, dvs)
         bad = ~torch.isfinite(x).all(-1) | ((x[..., omega] - 1.0).abs() > speed_limit).any(-1)
-        if bool(bad.any()):
-            new = bad & ~diverged
-            if bool(new.any()):
-                logger.warning("simulate_system: %d element(s) diverged at t = %.4f s",
-                               int(new.sum()), (k + 1) * dt)
+        new = bad & ~diverged
+        if bool(new.any()):
+            logger.warning("simulate_system: %d element(s) diverged at t = %.4f s",
+                           int(new.sum()), (k + 1) * dt)
             diverged = diverged | bad
+        if bool(diverged.any()):
             # a diverged element is frozen at its last finite state (the others go on)
             x = torch.where(diverged[..., None], x_last, x)
             v = torch.where(diverged[..., None, None], v_last, v)

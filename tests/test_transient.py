@@ -55,3 +55,24 @@ def test_wind_change_profiles():
         WindChange.series("W", [0.0, 1.0], [1.0, 0.0])
     with pytest.raises(ValueError, match="strictly increasing"):
         WindChange.series("W", [0.0, 0.0], [0.0, 1.0])
+
+
+def test_a_voltage_collapse_at_an_event_flags_only_its_element():
+    """Two load levels of a two-bus system in one batch; a load step to 3.5 times the load
+    takes the heavier element beyond the transfer limit of the machine's EMF behind
+    X'_d + x = 0.5 pu (its constant-power load, switched to an impedance only below 0.01 pu,
+    has no network solution), the other stays within it: the first is flagged and frozen,
+    the second runs on."""
+    from powersys.system import Bus, ClassicalMachine, Generator, Line, Load, System
+
+    system = System("two", (Bus("a"), Bus("b")), lines=(Line("L", "a", "b", x=0.2),),
+                    loads=(Load("D", "b", P=0.5, Q=0.1, V_low=0.01),),
+                    generators=(Generator("G", "a", ClassicalMachine(H=5.0),
+                                          control="slack"),))
+    model = GridModel(system)
+    op = model.operating_point(model.power_flow(
+        load_scale=torch.tensor([[0.3], [1.0]], dtype=torch.float64)))
+    res = simulate_system(op, [LoadStep("D", 0.05, 3.5)], t_end=0.1, dt=0.01)
+    assert res.diverged.tolist() == [False, True]
+    assert torch.isfinite(res.x).all()
+    assert (res["G.omega"][0] - 1.0).abs().max() > 1e-4  # the first one went on
