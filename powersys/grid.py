@@ -783,13 +783,12 @@ class GridModel:
                     break
                 v = torch.where(done[..., None, None], v, v_new)
             if not bool(done.all()):
-                worst = F.abs().flatten(-2).amax(-1)
+                worst = float(F.abs().nan_to_num(math.inf).amax())
                 if on_failure == "raise":
                     raise NetworkSolveError(
                         f"the network solution did not converge in {max_iter} Newton "
                         f"iterations for {int((~done).sum())} of {done.numel()} batch "
-                        f"element(s) (largest mismatch {float(worst.nan_to_num(math.inf).amax()):.3g}"
-                        " pu): a voltage collapse?")
+                        f"element(s) (largest mismatch {worst:.3g} pu): a voltage collapse?")
                 v = torch.where(done[..., None, None], v, v0.detach().expand_as(v))
         v, _ = step(v, detach_jacobian=True)
         if on_failure == "flag":
