@@ -725,12 +725,21 @@ class System:
         text = str(source)
         if not text.lstrip().startswith("{"):
             path = Path(source)
-            size = path.stat().st_size
-            if size > _MAX_JSON_BYTES:
-                raise ValueError(f"{path}: {size} bytes is more than a system description "
-                                 f"({_MAX_JSON_BYTES} bytes at most)")
-            text = path.read_text(encoding="utf-8")
-        return cls.from_dict(json.loads(text))
+            # a bounded read: a device file (/dev/zero) or a huge file is refused, not read
+            with path.open("rb") as handle:
+                data = handle.read(_MAX_JSON_BYTES + 1)
+            if len(data) > _MAX_JSON_BYTES:
+                raise ValueError(f"{path}: more than {_MAX_JSON_BYTES} bytes, too large for a "
+                                 "system description")
+            try:
+                text = data.decode("utf-8-sig")
+            except UnicodeDecodeError as exc:
+                raise ValueError(f"{path}: not UTF-8 text ({exc})") from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"not a JSON system description: {exc}") from exc
+        return cls.from_dict(data)
 
 
 _MAX_JSON_BYTES = 64 * 2**20

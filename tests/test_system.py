@@ -152,3 +152,20 @@ def test_two_generators_on_one_bus_keep_their_own_set_points():
     flow = GridModel(replace(sys9, generators=sys9.generators + (twin_slack_bus,))).power_flow()
     assert flow.P_gen[3] == pytest.approx(0.2, abs=1e-12)
     assert float(flow.P_gen[0] + flow.P_gen[3]) == pytest.approx(float(ref.P_gen[0]), abs=1e-9)
+
+
+def test_from_json_refuses_what_is_not_a_description(tmp_path):
+    """A bounded read: /dev/zero and an over-large file are refused without reading them
+    whole; bad bytes or text name the problem; a byte-order mark (as Notepad writes) is fine."""
+    with pytest.raises(ValueError, match="too large for a system description"):
+        System.from_json("/dev/zero")
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(b"\xff\xfe{")
+    with pytest.raises(ValueError, match="not UTF-8 text"):
+        System.from_json(bad)
+    bad.write_text("{not json", encoding="utf-8")
+    with pytest.raises(ValueError, match="not a JSON system description"):
+        System.from_json(bad)
+    good = tmp_path / "good.json"
+    good.write_bytes(b"\xef\xbb\xbf" + ieee9().to_json().encode())
+    assert System.from_json(good) == ieee9()
