@@ -12,10 +12,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_all_names_exist_and_are_documented():
+    """Every public name is on the API page: named in the text or rendered from its docstring
+    by a ``::: torchanfis....<name>`` directive."""
+    import re
+
     api = (ROOT / "docs" / "api_torchanfis.md").read_text()
+    rendered = set(re.findall(r"^::: torchanfis(?:\.\w+)*\.(\w+)\s*$", api, re.M))
     for name in torchanfis.__all__:
         obj = getattr(torchanfis, name)
-        assert f"`{name}" in api, f"{name} missing from docs/api_torchanfis.md"
+        assert f"`{name}" in api or name in rendered, \
+            f"{name} missing from docs/api_torchanfis.md"
         if inspect.isclass(obj) or inspect.isfunction(obj):
             assert obj.__doc__ and len(obj.__doc__.strip()) > 20, f"{name} lacks a docstring"
 
