@@ -517,15 +517,11 @@ class GridModel:
         n = self.n_bus
         diag = torch.arange(n, device=self.device) * (n + 1)
         if op is not None and len(self.system.loads):
-            inv = op.load_V0.reciprocal() ** 2
-            if load_scale is not None:
-                inv = inv * load_scale
-            # consumption: a shunt admittance (P z_p - j Q z_q) / V0^2 at each load's bus
-            y = torch.complex(op.load_P * self.load_pmix[:, 0] * inv,
-                              -op.load_Q * self.load_qmix[:, 0] * inv)
-            Y = self._add_flat(Y, diag[self.load_bus], y)
+            Y = self._add_flat(Y, diag[self.load_bus],
+                               torch.complex(*self._load_impedance(op, load_scale)))
         if self.tcscs:
-            Y = self._add_flat(Y, self._tcsc_flat, self._tcsc_stamps(X_tcsc, status))
+            Y = self._add_flat(Y, self._tcsc_flat,
+                               torch.complex(*self._tcsc_stamps(X_tcsc, status)))
         if fault is not None:
             Y = self._add_flat(Y, diag, fault)
         return Y
@@ -545,20 +541,14 @@ class GridModel:
         self._Y_static = (status, Y)
         return Y
 
-    def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None) -> Tensor:
-        """The four π admittances of every TCSC branch, (..., 4 n_tcsc) in the order of
-        ``_tcsc_flat`` (the branch's reactance ``x - X``)."""
-        k = self.tcsc_branch
-        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
-        r, x = self.br_r[k], self.br_x[k] - X
-        z2 = r * r + x * x
-        y_s = torch.complex(r / z2, -x / z2)
-        y_tt = y_s + torch.complex(torch.zeros_like(self.br_b[k]), self.br_b[k] / 2)
-        tap = self.br_tap[k]
-        rot = torch.polar(torch.ones_like(tap), self.br_shift[k])
-        y_ff, y_ft, y_tf = y_tt / (tap * tap), -y_s * rot / tap, -y_s * rot.conj() / tap
-        st = self.br_status[k] if status is None else status[..., k]
-        return torch.cat(torch.broadcast_tensors(*(y * st for y in (y_ff, y_ft, y_tf, y_tt))), -1)
+    def _load_impedance(self, op: GridOperatingPoint, load_scale: Tensor | None
+                        ) -> tuple[Tensor, Tensor]:
+        """The loads' constant-impedance shares as consumed admittances ``(g, b)`` (..., n_load):
+        ``(P z_p - j Q z_q) / V0^2``."""
+        inv = op.load_V0.reciprocal() ** 2
+        if load_scale is not None:
+            inv = inv * load_scale
+        return op.load_P * self.load_pmix[:, 0] * inv, -op.load_Q * self.load_qmix[:, 0] * inv
 
     @staticmethod
     def _add_flat(Y: Tensor, flat: Tensor, values: Tensor) -> Tensor:
@@ -596,15 +586,11 @@ class GridModel:
         n2 = 2 * self.n_bus
         blocks, values = [], []
         if op is not None and len(self.system.loads):
-            inv = op.load_V0.reciprocal() ** 2
-            if load_scale is not None:
-                inv = inv * load_scale
             blocks.append(self._load_blocks)
-            values.append((op.load_P * self.load_pmix[:, 0] * inv,
-                           -op.load_Q * self.load_qmix[:, 0] * inv))
+            values.append(self._load_impedance(op, load_scale))
         if self.tcscs:
             blocks.append(self._tcsc_blocks)
-            values.append(self._tcsc_stamps_real(X_tcsc, status))
+            values.append(self._tcsc_stamps(X_tcsc, status))
         if fault is not None:
             blocks.append(self._diag_blocks)
             values.append((fault.real, fault.imag) if fault.is_complex()
@@ -622,8 +608,9 @@ class GridModel:
             L = Lf.index_add(-1, flat, entries).reshape(*batch, *L.shape[-4:])
         return _Network(L, cached.v_fixed)
 
-    def _tcsc_stamps_real(self, X_tcsc: Tensor | None, status: Tensor | None):
-        """``(g, b)`` (..., 4 n_tcsc) of :meth:`_tcsc_stamps`, in real arithmetic."""
+    def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None):
+        """The four π admittances ``(g, b)`` (..., 4 n_tcsc) of every TCSC branch (its reactance
+        ``x - X``), ``ff, ft, tf, tt`` each over the TCSCs, in the order of ``_tcsc_flat``."""
         k = self.tcsc_branch
         X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
         r, x = self.br_r[k], self.br_x[k] - X
