@@ -534,6 +534,16 @@ def build_system(case: dict, fault: dict | None = None):
             notes += [f"{g['name']}: {n}" for n in more]
             ss.add(model, dict(params, idx=_exciter_idx(g), name=_exciter_idx(g),
                                syn=_machine_idx(g)))
+        gov = g.get("governor")
+        if gov is not None:
+            if gov.get("model") != "tgov1":
+                raise MappingError(f"generator {g['name']!r}: governor {gov.get('model')!r} "
+                                   "has no ANDES mapping here")
+            # ANDES's TGOV1 on the machine's rating (Tn = Sn), no dead band
+            ss.add("TGOV1", dict(idx=f"{g['name']}:gov", name=f"{g['name']}:gov",
+                                 syn=_machine_idx(g), Tn=g["S_rated_mva"],
+                                 **{k: gov[k] for k in ("R", "VMAX", "VMIN", "T1", "T2", "T3",
+                                                        "Dt")}))
     for s in case.get("infinite_buses", []):
         ss.add("Slack", dict(idx=s["name"], name=s["name"], bus=s["bus"], Vn=vn[s["bus"]], Sn=sb,
                              v0=s["V"], a0=math.radians(s.get("angle_deg", 0.0))))

@@ -98,7 +98,12 @@ SMIB_TCSC_LEADLAG = {"kind": "tcsc_leadlag", "tcsc": "TCSC", "generator": "G1", 
 #: and eigenvalues only.
 CASES = {
     "two_area": [("constant Efd", "two_area", {}, []),
-                 ("EXST1 (KUNDUR_EXST1)", "two_area", {"exciter": "exst1"}, [])],
+                 ("EXST1 (KUNDUR_EXST1)", "two_area", {"exciter": "exst1"}, []),
+                 ("EXST1, saturated (0.1, 0.4)", "two_area",
+                  {"exciter": "exst1", "saturation": (0.1, 0.4)}, []),
+                 ("EXST1, TGOV1", "two_area", {"exciter": "exst1", "governor": "tgov1"}, []),
+                 ("EXST1, saturated (0.1, 0.4), TGOV1", "two_area",
+                  {"exciter": "exst1", "saturation": (0.1, 0.4), "governor": "tgov1"}, [])],
     "smib": [("AVR only", "study_smib", {"without_wind": True}, []),
              ("+ CPSS", "study_smib", {"without_wind": True}, [SMIB_CPSS]),
              ("+ TCSC lead-lag", "study_smib", {"without_wind": True}, [SMIB_TCSC_LEADLAG])],
@@ -389,8 +394,9 @@ def compare_eigenvalues(andes: np.ndarray, mine: np.ndarray,
     Returns
     -------
     dict
-        ``worst_rel`` over the matched modes with |λ_ANDES| > 1e-3, ``worst_rel_em`` over the
-        electromechanical ones, the matched electromechanical pairs, and the counts.
+        ``worst_rel`` over the matched modes with |λ_ANDES| > 1e-3 (and ``worst_pair``, the
+        two eigenvalues where it is), ``worst_rel_em`` over the electromechanical ones, the
+        matched electromechanical pairs, and the counts.
     """
     andes = np.asarray(andes, dtype=complex)
     mine = np.asarray(mine, dtype=complex)
@@ -401,8 +407,13 @@ def compare_eigenvalues(andes: np.ndarray, mine: np.ndarray,
     pairs = [{"andes": [float(andes[i].real), float(andes[i].imag)],
               "ours": [float(mine[j].real), float(mine[j].imag)], "rel": float(r)}
              for i, j, r, e in zip(ia, ib, rel, em, strict=True) if e and andes[i].imag > 0]
+    worst = None
+    if big.any():
+        k = int(np.flatnonzero(big)[np.argmax(rel[big])])
+        worst = {"andes": [float(andes[ia[k]].real), float(andes[ia[k]].imag)],
+                 "ours": [float(mine[ib[k]].real), float(mine[ib[k]].imag)]}
     return {"n_andes": int(andes.size), "n_ours": int(mine.size), "n_matched": int(ia.size),
-            "worst_rel": float(rel[big].max()) if big.any() else None,
+            "worst_rel": float(rel[big].max()) if big.any() else None, "worst_pair": worst,
             "worst_rel_em": float(rel[em].max()) if em.any() else None,
             "em_pairs": pairs, "target": TARGETS["eig_rel"]}
 

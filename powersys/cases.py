@@ -18,6 +18,7 @@ from .params import StudyCase
 from .system import (
     EXST1,
     GENROU,
+    TGOV1,
     Bus,
     ClassicalMachine,
     FarmSite,
@@ -50,7 +51,8 @@ _R_KM, _X_KM, _B_KM = 1e-4, 1e-3, 1.75e-3
 
 
 def two_area(*, machine: str = "genrou", exciter: str | None = None,
-             load_model: str = "kundur") -> System:
+             load_model: str = "kundur", saturation: tuple[float, float] | None = None,
+             governor: str | None = None) -> System:
     """Kundur's two-area, four-machine system (Kundur 1994, Example 12.6).
 
     Parameters
@@ -65,6 +67,12 @@ def two_area(*, machine: str = "genrou", exciter: str | None = None,
     load_model : {"kundur", "constant_power", "constant_impedance"}
         ``"kundur"``: active power constant current, reactive power constant impedance (the
         book's choice for the small-signal study).
+    saturation : (S(1.0), S(1.2)), optional
+        GENROU's quadratic saturation (ANDES's curve; the book's exponential curve is not
+        available), on every machine; ``machine="genrou"`` only.
+    governor : {None, "tgov1"}
+        None: constant torque (the book's small-signal cases); ``"tgov1"``: a TGOV1 with its
+        default data (5 % droop) on every machine.
 
     Returns
     -------
@@ -98,13 +106,18 @@ def two_area(*, machine: str = "genrou", exciter: str | None = None,
     loads = (Load("L7", "7", P=9.67, Q=1.0, p_mix=p_mix, q_mix=q_mix),
              Load("L9", "9", P=17.67, Q=1.0, p_mix=p_mix, q_mix=q_mix))
     shunts = (Shunt("C7", "7", b=2.0), Shunt("C9", "9", b=3.5))
-    base = _machine(KUNDUR_GENROU, machine)
+    if saturation is not None and machine != "genrou":
+        raise ValueError("saturation applies to machine='genrou' only")
+    if governor not in (None, "tgov1"):
+        raise ValueError(f"governor must be None or 'tgov1', got {governor!r}")
+    base = _machine(replace(KUNDUR_GENROU, saturation=saturation), machine)
     exc = KUNDUR_EXST1 if exciter == "exst1" else None
+    gov = TGOV1() if governor == "tgov1" else None
     spec = {1: (6.5, 7.0, 1.03, "PV"), 2: (6.5, 7.0, 1.01, "PV"),
             3: (6.175, 0.0, 1.03, "slack"), 4: (6.175, 7.0, 1.01, "PV")}
     generators = tuple(
         Generator(f"G{i}", str(i), machine=replace(base, H=H), exciter=exc, S_rated_mva=900.0,
-                  P=P, V=V, control=control)
+                  P=P, V=V, control=control, governor=gov)
         for i, (H, P, V, control) in spec.items())
     return System("kundur_two_area", buses, lines, transformers, shunts, loads, generators,
                   base_mva=100.0, f0=60.0)

@@ -433,10 +433,12 @@ def _check_inputs(
     if not isinstance(em_states, Sequence) or not all(isinstance(s, str) for s in em_states):
         raise TypeError(f"em_states must be a sequence of str, got {em_states!r}")
     present = tuple(s for s in em_states if s in names)
+    if not present:  # a multi-machine model's "<device>.<state>" names
+        present = tuple(n for n in names if any(n.endswith("." + s) for s in em_states))
     if not present:
         raise ValueError(
-            f"em_states {tuple(em_states)} matches none of state_names {names} "
-            "(names are matched exactly)"
+            f"em_states {tuple(em_states)} matches none of state_names {names} (names are "
+            "matched exactly, else as '<device>.<state>')"
         )
     return a, names, present
 
@@ -467,7 +469,9 @@ def modal_analysis(
         Unique names of the states (rows/columns of ``A``).
     em_states : sequence of str, default ("delta", "omega")
         States whose total participation picks the electromechanical mode, matched exactly
-        against ``state_names``; names not present are ignored, but at least one must be.
+        against ``state_names``; names not present are ignored, but at least one must be. Where
+        none matches exactly, every state named ``"<device>.<state>"`` with one of them as its
+        last part counts (``"G1.delta"``, ``"G2.omega"``...: a multi-machine model's).
     osc_tol : float or None
         A mode is oscillatory when ``Im lambda > osc_tol``. None: ``sqrt(eps) * max(1, max
         |lambda|)`` per system (LAPACK returns exact zeros for real eigenvalues of real

@@ -688,3 +688,21 @@ def test_plot_s_plane_frequency_range_and_xlim():
         plot_s_plane({"c": lam}, max_freq_hz=-1.0)
     with pytest.raises(ValueError, match="xlim"):
         plot_s_plane({"c": lam}, xlim=(1.0, -1.0))
+
+
+def test_em_states_match_a_multi_machine_models_named_states():
+    """With names like "G1.delta" the default em_states pick every machine's delta and omega
+    (no exact match exists), so the electromechanical mode of a two-machine model is found
+    (both modes are all rotor: the tie goes to the less damped, first in the sorted order)."""
+    w1, w2 = 2 * torch.pi * 1.0, 2 * torch.pi * 2.0
+    A = torch.zeros(5, 5, dtype=torch.float64)
+    A[0, 1], A[1, 0], A[1, 1] = 1.0, -w1 * w1, -0.2  # G1: about 1 Hz, real part -0.1
+    A[2, 3], A[3, 2], A[3, 3] = 1.0, -w2 * w2, -2.0  # G2: about 2 Hz, real part -1
+    A[4, 4] = -5.0
+    names = ["G1.delta", "G1.omega", "G2.delta", "G2.omega", "G1.exc.Efd"]
+    res = modal_analysis(A, names)
+    assert res.em_states == ("G1.delta", "G1.omega", "G2.delta", "G2.omega")
+    assert float(res.em_frequency_hz) == pytest.approx((w1**2 - 0.01) ** 0.5 / (2 * torch.pi),
+                                                        rel=1e-12)
+    with pytest.raises(ValueError, match="matches none of state_names"):
+        modal_analysis(A, ["a", "b", "c", "d", "e"])
