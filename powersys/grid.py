@@ -18,11 +18,13 @@ differential-algebraic model (docs/network.md sections 2-5):
 * an angle reference: in a system without an infinite bus the rotor angles are measured in the
   frame of a reference machine (``reference``, by default the slack generator), whose own angle
   is then no state, so the system has no spurious zero eigenvalue from the angles' common
-  rotation (Sauer & Pai 1998, §7.9; with ``D = 0`` and no governor the uniform speed mode
-  remains an exact zero: physical, not spurious).
+  rotation (the usual reference-machine formulation, e.g. Sauer & Pai 1998, ch. 7; with
+  ``D = 0`` and no governor the uniform speed mode remains an exact zero: physical, not
+  spurious).
 
 States are named ``"<device>.<state>"`` (``"G1.delta"``, ``"G1.omega"``, ``"G1.Eq_p"``,
-``"G1.exc.v_r"``, ``"TCSC1.X"``, ``"G1.exciter.ctrl.x1"``...; :attr:`GridModel.state_names`,
+``"G1.exc.v_r"``, ``"TCSC1.X"``, ``"W1.omega_r"``, ``"G1.exciter.ctrl.washout"``...;
+:attr:`GridModel.state_names`,
 :meth:`GridModel.index`), laid out device group by device group, then the loops. Everything is
 batched over the operating points of a power flow (and over the controllers' parameters), in
 float32 or float64, and follows the model's device.
@@ -80,8 +82,9 @@ class PowerFlow:
     result : powersys.loadflow.LoadFlowResult
         The bus-level solution (``V``, ``theta``, net injections ``P``, ``Q``, ``at_limit``).
     P_gen, Q_gen : Tensor, shape (..., n_gen)
-        Each generator's output [pu, system base] (a bus's generation shared among its
-        generators in proportion to their ratings).
+        Each generator's output [pu, system base]: a PV or PQ generator's own set point (a PQ
+        one's Q too), the rest of its bus's generation shared among the bus's slack (P) and
+        voltage-holding (Q) generators in proportion to their ratings.
     P_load, Q_load : Tensor, shape (..., n_load)
         The loads' nominal powers this flow was solved with [pu, system base].
     wind_speed : Tensor, shape (..., n_farm)
@@ -211,8 +214,10 @@ class GridModel:
     ----------
     state_names : tuple of str
         ``"<device>.<state>"`` for every state, in state-vector order.
-    machines, exciters, tcscs : list of device groups
-        One group per model type present.
+    machines, exciters, governors, tcscs : list of device groups
+        One group per model type present (:mod:`powersys.devices`).
+    farm_group : powersys.farms.FarmGroup or None
+        The wind farms.
     generator_names : tuple of str
         The generators in system order (the order of ``torque``, ``efd`` and the outputs).
     exciter_names : tuple of str
