@@ -45,6 +45,9 @@ class DeviceGroup:
     time_constants: ClassVar[tuple[str, ...]] = ()
     #: the per-device state names, in the order of the state vector
     state_kinds: ClassVar[tuple[str, ...]] = ()
+    #: states held within limits by a non-windup limiter: kind -> (lower, upper) parameter
+    #: names (the simulator projects the state back onto them after every step)
+    bounds: ClassVar[dict[str, tuple[str, str]]] = {}
 
     def __init__(self, names: Sequence[str], params: Sequence, *, dtype: torch.dtype,
                  device: torch.device | str | None = None) -> None:

@@ -20,6 +20,7 @@ class TCSCGroup(DeviceGroup):
     ``x - clip(X, X_min, X_max)`` (:class:`powersys.system.TCSCDevice`)."""
 
     param_class = TCSCDevice
+    bounds = {"X": ("X_min", "X_max")}
     #: the parameters that are the time constants of poles [s] (fastest_time_constant)
     time_constants = ("Ts",)
     state_kinds = ("X",)

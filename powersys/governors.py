@@ -107,6 +107,7 @@ class TGOV1Group(GovernorGroup):
     """
 
     param_class = TGOV1
+    bounds = {"LAG_y": ("VMIN", "VMAX")}
     #: the parameters that are the time constants of poles [s] (fastest_time_constant)
     time_constants = ("T1", "T3")
     state_kinds = ("LAG_y", "LL_x")

@@ -367,6 +367,28 @@ class GridModel:
     def n_gen(self) -> int:
         return len(self.generator_names)
 
+    def state_bounds(self) -> tuple[Tensor, Tensor]:
+        """Lower and upper bounds (n_states,) of the states: the limits of the states a
+        non-windup limiter holds (the static exciter's and SEXS's field voltage, the TCSC's
+        reactance, TGOV1's valve), else infinite.
+
+        The non-windup rates stop a limited state at its limit in continuous time, but an RK4
+        step can carry it past; the simulator projects every step back onto these bounds, as
+        the SMIB simulator does (``ClosedLoop.state_bounds``).
+        """
+        lo = torch.full((len(self._full_names),), -math.inf, dtype=self.dtype,
+                        device=self.device)
+        hi = torch.full_like(lo, math.inf)
+        off = 0
+        for grp in self._groups:
+            for i, kind in enumerate(grp.state_kinds):
+                if kind in grp.bounds:
+                    low, high = grp.bounds[kind]
+                    sl = slice(off + i * grp.n, off + (i + 1) * grp.n)
+                    lo[sl], hi[sl] = getattr(grp, low), getattr(grp, high)
+            off += grp.n_states
+        return lo[self._keep], hi[self._keep]
+
     def fastest_time_constant(self) -> tuple[float, str]:
         """The smallest pole time constant of the devices [s] and ``"<device>.<parameter>"``
         naming it (an explicit integrator needs a step well below it; RK4 is stable for

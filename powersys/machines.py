@@ -378,6 +378,7 @@ class StaticExciterGroup(ExciterGroup):
     """``T_A dE_fd/dt = K_A (V_ref - V_t + u) - E_fd``, non-windup limits on ``E_fd``."""
 
     param_class = StaticExciter
+    bounds = {"Efd": ("Efd_min", "Efd_max")}
     #: the parameters that are the time constants of poles [s] (fastest_time_constant)
     time_constants = ("TA",)
     state_kinds = ("Efd",)
@@ -404,6 +405,7 @@ class SEXSGroup(ExciterGroup):
     then ``K/(1 + s T_E)`` with non-windup limits ``[E_min, E_max]`` (ANDES's SEXS)."""
 
     param_class = SEXS
+    bounds = {"Efd": ("E_min", "E_max")}
     #: the parameters that are the time constants of poles [s] (fastest_time_constant)
     time_constants = ("TB", "TE")
     state_kinds = ("x_ll", "Efd")

@@ -374,6 +374,7 @@ def _compiled_step(model: GridModel, op: GridOperatingPoint, dt: float):
 
 
 def _rk4(model: GridModel, op, x, v, dt, kwargs, dvs):
+    """One RK4 step, projected onto :meth:`GridModel.state_bounds`."""
     it = model.step_iterations
     d0, d1, d2 = dvs
     k1, a1 = model.rates(x, op, v_guess=v, iterations=it, wind_dv=d0, **kwargs)
@@ -382,7 +383,9 @@ def _rk4(model: GridModel, op, x, v, dt, kwargs, dvs):
     k3, a3 = model.rates(x + 0.5 * dt * k2, op, v_guess=a2["v"], iterations=it, wind_dv=d1,
                          **kwargs)
     k4, a4 = model.rates(x + dt * k3, op, v_guess=a3["v"], iterations=it, wind_dv=d2, **kwargs)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), a4["v"]
+    lo, hi = model.__dict__.setdefault("_bounds", model.state_bounds())
+    x_new = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return torch.minimum(torch.maximum(x_new, lo), hi), a4["v"]
 
 
 def _schedule(model: GridModel, events, dt: float, n_steps: int) -> dict[int, list]:

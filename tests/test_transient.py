@@ -76,3 +76,22 @@ def test_a_voltage_collapse_at_an_event_flags_only_its_element():
     assert res.diverged.tolist() == [False, True]
     assert torch.isfinite(res.x).all()
     assert (res["G.omega"][0] - 1.0).abs().max() > 1e-4  # the first one went on
+
+
+def test_limited_states_are_projected_onto_their_limits():
+    """The exciter's field voltage runs into its +6 pu ceiling during a fault: an RK4 step may
+    carry the state past it, and the simulator projects it back (as the SMIB simulator does),
+    so the state never exceeds the limit and the run equals the SMIB simulator's."""
+    case = ps.StudyCase().without_wind()
+    op = GridModel(study_smib(case)).operating_point()
+    lo, hi = op.model.state_bounds()
+    k = op.model.index("G1.exc.Efd")
+    assert (float(lo[k]), float(hi[k])) == (case.exciter.Efd_min, case.exciter.Efd_max)
+    assert float(hi[op.model.index("TCSC.X")]) == case.tcsc.X_max
+    res = simulate_system(op, [BusFault("m", 0.1, 0.2, x=case.network.X_fault)], t_end=0.6,
+                          dt=0.005)
+    efd = res["G1.exc.Efd"]
+    assert float(efd.max()) == case.exciter.Efd_max  # it reached the ceiling, and no further
+    ref = ps.simulate(ps.ClosedLoop(ps.operating_point(case, P=0.9, Vt=1.0)),
+                      ps.Disturbance(fault_time=0.1, fault_duration=0.1), t_end=0.6, dt=0.005)
+    assert torch.allclose(res["G1.delta"], ref["delta"], rtol=0, atol=1e-12)
