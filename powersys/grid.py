@@ -709,7 +709,7 @@ class GridModel:
         I_src = torch.zeros(*batch, self.n_gen, 2, dtype=self.dtype, device=self.device)
         Y_g = torch.zeros(*batch, self.n_gen, 2, 2, dtype=self.dtype, device=self.device)
         data = []
-        for grp, members, s in zip(self.machines, self.machine_members, s_groups, strict=False):
+        for grp, members, s in zip(self.machines, self.machine_members, s_groups, strict=True):
             delta = s["delta"]
             Ed, Eq = grp.emf(s, efd[..., members])
             Ra, Xd, Xq = grp.impedance()
@@ -898,20 +898,18 @@ class GridModel:
         Vt = torch.linalg.vector_norm(Vg, dim=-1)
         rates: list[dict[str, Tensor]] = []
         Pe_all = torch.zeros_like(Vt)
-        omega = torch.zeros_like(Vt)
+        omega = torch.zeros_like(Vt)  # every machine's speed (system order)
+        for members, s in zip(self.machine_members, m_states, strict=True):
+            omega = omega.index_copy(-1, members, s["omega"].expand(Vt[..., members].shape))
         omega_dot = torch.zeros_like(Vt)
         torque = op.torque.expand_as(Vt)
-        if self.governors:
-            speed = torch.zeros_like(Vt)
-            for members, s in zip(self.machine_members, m_states, strict=True):
-                speed = speed.index_copy(-1, members, s["omega"].expand(Vt[..., members].shape))
-            for grp, members, s in zip(self.governors, self.governor_members, g_states,
-                                       strict=True):
-                tm = grp.output(s, speed[..., members])
-                torque = torque.index_copy(-1, members, tm.expand(Vt[..., members].shape))
+        for grp, members, s in zip(self.governors, self.governor_members, g_states, strict=True):
+            tm = grp.output(s, omega[..., members])
+            torque = torque.index_copy(-1, members, tm.expand(Vt[..., members].shape))
         if torque_offset is not None:
             torque = torque + torque_offset
-        ref = None if self.reference is None else self._ref_speed(m_states)
+        ref = (None if self.reference is None
+               else omega[..., self.generator_names.index(self.reference)])
         for grp, members, s, (T, Zi, Ed, Eq) in zip(self.machines, self.machine_members,
                                                     m_states, data, strict=True):
             vdq = (T @ Vg[..., members, :, None])[..., 0]
@@ -925,7 +923,6 @@ class GridModel:
             rates.append(r)
             shape = Vt[..., members].shape
             Pe_all = Pe_all.index_copy(-1, members, Pe.expand(shape))
-            omega = omega.index_copy(-1, members, s["omega"].expand(shape))
             omega_dot = omega_dot.index_copy(-1, members, r["omega"].expand(shape))
         # the loops: signal -> delay -> controller -> port
         u_e = None if u_exc is None else u_exc.expand(*batch, len(self.exciter_names))
@@ -986,13 +983,6 @@ class GridModel:
             aux["signals"] = torch.stack(torch.broadcast_tensors(*signals), -1)
             aux["u"] = torch.stack(torch.broadcast_tensors(*outputs), -1)
         return self.pack(rates, loop_rates), aux
-
-    def _ref_speed(self, m_states) -> Tensor:
-        """The reference machine's speed (...)."""
-        for grp, s in zip(self.machines, m_states, strict=True):
-            if self.reference in grp.names:
-                return s["omega"][..., grp.names.index(self.reference)]
-        raise AssertionError("the reference machine is in no group")  # pragma: no cover
 
     def signals(self, x: Tensor, op: GridOperatingPoint, **kwargs) -> Tensor:
         """The loops' signal deviations (..., n_loops) at ``x`` (keywords as :meth:`rates`)."""
