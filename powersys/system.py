@@ -45,6 +45,7 @@ from .params import (
     SCIGFarm,
     WindFarm,
     _require_nonnegative,
+    _require_order,
     _require_positive,
     _Validated,
     finite_real,
@@ -339,7 +340,7 @@ class StaticExciter(_Validated):
 
     def _validate(self) -> None:
         _require_positive(self, "KA", "TA")
-        _check_order(self, "Efd_min", "Efd_max")
+        _require_order(self, "Efd_min", "Efd_max")
 
 
 @dataclass(frozen=True)
@@ -358,7 +359,7 @@ class SEXS(_Validated):
 
     def _validate(self) -> None:
         _require_positive(self, "TA_TB", "TB", "K", "TE")
-        _check_order(self, "E_min", "E_max")
+        _require_order(self, "E_min", "E_max")
 
 
 @dataclass(frozen=True)
@@ -386,14 +387,8 @@ class EXST1(_Validated):
     def _validate(self) -> None:
         _require_positive(self, "TR", "KA", "TA", "TB", "TF")
         _require_nonnegative(self, "TC", "KC", "KF")
-        _check_order(self, "VI_min", "VI_max")
-        _check_order(self, "VR_min", "VR_max")
-
-
-def _check_order(obj: Any, low: str, high: str) -> None:
-    lo, hi = getattr(obj, low), getattr(obj, high)
-    if not lo < hi:
-        raise ValueError(f"{type(obj).__name__}: {low} ({lo!r}) must be below {high} ({hi!r})")
+        _require_order(self, "VI_min", "VI_max")
+        _require_order(self, "VR_min", "VR_max")
 
 
 EXCITER_MODELS: dict[str, type] = {cls.model: cls for cls in (StaticExciter, SEXS, EXST1)}
@@ -475,7 +470,7 @@ class TCSCDevice(_Element):
         _name(self.name, "TCSCDevice.name")
         _name(self.branch, f"TCSCDevice {self.name!r}: branch")
         _require_positive(self, "Ts", "Ks")
-        _check_order(self, "X_min", "X_max")
+        _require_order(self, "X_min", "X_max")
         if not self.X_min <= self.X0 <= self.X_max:
             raise ValueError(f"TCSCDevice {self.name!r}: X0 ({self.X0}) must lie within "
                              f"[X_min, X_max] = [{self.X_min}, {self.X_max}]")

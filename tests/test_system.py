@@ -105,7 +105,7 @@ def test_element_validation_names_the_element():
         GENROU(Xq_pp=0.2)
     with pytest.raises(ValueError, match="GENROU reactances must satisfy"):
         GENROU(Xd_p=2.0)
-    with pytest.raises(ValueError, match="EXST1: VR_min .* must be below VR_max"):
+    with pytest.raises(ValueError, match="EXST1: VR_min .* must be finite and below VR_max"):
         EXST1(VR_min=5.0, VR_max=1.0)
     with pytest.raises(ValueError, match="Load 'D': p_mix must sum to 1"):
         Load("D", "b", p_mix=(0.5, 0.2, 0.2))
