@@ -267,6 +267,8 @@ class GridModel:
         self._prepare_network()
         self._prepare_loops(loops)
         self._layout()
+        #: :meth:`state_bounds`, computed once (the simulator's projection after every step)
+        self.bounds = self.state_bounds()
 
     def _device_groups(self, registry: Mapping[type, type], attribute: str, suffix: str
                        ) -> tuple[list, list[Tensor]]:

@@ -383,7 +383,7 @@ def _rk4(model: GridModel, op, x, v, dt, kwargs, dvs):
     k3, a3 = model.rates(x + 0.5 * dt * k2, op, v_guess=a2["v"], iterations=it, wind_dv=d1,
                          **kwargs)
     k4, a4 = model.rates(x + dt * k3, op, v_guess=a3["v"], iterations=it, wind_dv=d2, **kwargs)
-    lo, hi = model.__dict__.setdefault("_bounds", model.state_bounds())
+    lo, hi = model.bounds
     x_new = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return torch.minimum(torch.maximum(x_new, lo), hi), a4["v"]
 
