@@ -667,18 +667,21 @@ class GridModel:
         free = (~self.fixed_bus[rows]).to(self.dtype)
         return flat, free.repeat_interleave(4)
 
-    def _loads(self, op: GridOperatingPoint) -> _Loads:
-        """Coefficients of the current and power shares, ``I = c V max(|V|, V_low)^(k-2)``."""
+    def _loads(self, op: GridOperatingPoint, load_scale: Tensor | None) -> _Loads:
+        """Coefficients of the current and power shares, ``I = c V max(|V|, V_low)^(k-2)``
+        (each load times ``load_scale`` where given)."""
         out = _Loads(self.load_bus, v_low=self.load_vlow)
         for k, col in ((1, 1), (0, 2)):
             if bool((self.load_pmix[:, col] != 0).any() or (self.load_qmix[:, col] != 0).any()):
                 p, q = op.load_P * self.load_pmix[:, col], op.load_Q * self.load_qmix[:, col]
                 scale = op.load_V0 ** (-k)
+                if load_scale is not None:
+                    scale = scale * load_scale
                 out.c[k] = (p * scale, -q * scale)
         return out
 
     @staticmethod
-    def _load_current(v: Tensor, loads: _Loads, jacobian: bool):
+    def _load_current(v: Tensor, loads: _Loads) -> tuple[Tensor, Tensor]:
         """Consumed currents (..., n_load, 2) at the load voltages ``v`` and their 2x2
         derivatives (..., n_load, 2, 2)."""
         vr, vi = v[..., 0], v[..., 1]
@@ -688,19 +691,16 @@ class GridModel:
         above = m > low2
         I_r = torch.zeros_like(vr)
         I_i = torch.zeros_like(vr)
-        J = None
-        if jacobian:
-            J = torch.zeros(*v.shape[:-1], 2, 2, dtype=v.dtype, device=v.device)
+        J = torch.zeros(*v.shape[:-1], 2, 2, dtype=v.dtype, device=v.device)
         for k, (cr, ci) in loads.c.items():
             s = mm ** ((k - 2) / 2.0)
             Cr, Ci = cr * s, ci * s
             ir, ii = Cr * vr - Ci * vi, Ci * vr + Cr * vi
             I_r, I_i = I_r + ir, I_i + ii
-            if jacobian:
-                C = torch.stack((torch.stack((Cr, -Ci), -1), torch.stack((Ci, Cr), -1)), -2)
-                w = torch.where(above, (k - 2) / m, torch.zeros_like(m))
-                cv = torch.stack((ir, ii), -1)  # C V
-                J = J + C + w[..., None, None] * cv[..., :, None] * v[..., None, :]
+            C = torch.stack((torch.stack((Cr, -Ci), -1), torch.stack((Ci, Cr), -1)), -2)
+            w = torch.where(above, (k - 2) / m, torch.zeros_like(m))
+            cv = torch.stack((ir, ii), -1)  # C V
+            J = J + C + w[..., None, None] * cv[..., :, None] * v[..., None, :]
         return torch.stack((I_r, I_i), -1), J
 
     def _generator_terms(self, s_groups, efd: Tensor):
@@ -871,14 +871,11 @@ class GridModel:
         I_src, Y_g, data = self._generator_terms(m_states, efd)
         net = self._real_network(status, fault, op, load_scale, X_tcsc)
         injections = []
-        loads = self._loads(op) if len(self.system.loads) else None
+        loads = self._loads(op, load_scale) if len(self.system.loads) else None
         if loads is not None and loads.c:
-            if load_scale is not None:
-                loads.c = {k: (cr * load_scale, ci * load_scale)
-                           for k, (cr, ci) in loads.c.items()}
 
             def load_injection(vb, loads=loads):
-                I_l, J_l = self._load_current(vb, loads, True)
+                I_l, J_l = self._load_current(vb, loads)
                 return -I_l, -J_l
 
             injections.append((loads.bus, load_injection))
