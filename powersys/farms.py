@@ -141,7 +141,8 @@ class _SCIG:
                 eq)
 
     def init(self, eq, V, v, dtype):
-        eq = scig.equilibrium(self.farm, v, V)
+        # ``eq`` is the steady state at the power flow's own bus voltage (the power flow
+        # repeats until the farm's output there is the one it injected)
         states = [eq[n].to(dtype).expand(V.shape) for n in self.kinds]
         return states, torch.zeros_like(V), _terms(scig, self.farm, v)
 
