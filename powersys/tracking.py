@@ -179,9 +179,9 @@ def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Ten
            opt: _Options) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Assign every tracked mode to a candidate eigenvalue.
 
-    Returns ``choice`` (..., k) indices into ``lam_c``, ``ok`` (...,) bool (every match
-    unambiguous), ``mac`` (..., k) of the chosen candidates, ``convention`` (...,) bool (the
-    coalescing-pair convention decided a match).
+    Returns ``choice`` (..., k) indices into ``lam_c``, ``good`` (..., k) bool (the match of
+    each tracked mode is unambiguous), ``mac`` (..., k) of the chosen candidates,
+    ``convention`` (...,) bool (the coalescing-pair convention decided a match).
     """
     batch, k, n = lam_cur.shape[:-1], lam_cur.shape[-1], lam_c.shape[-1]
     rdt = lam_c.real.dtype
@@ -207,7 +207,7 @@ def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Ten
                                                  stable=True))
     taken = torch.zeros(*batch, n, dtype=torch.bool, device=lam_c.device)
     choice = torch.zeros(*batch, k, dtype=torch.int64, device=lam_c.device)
-    ok = torch.ones(batch, dtype=torch.bool, device=lam_c.device)
+    good_all = torch.ones(*batch, k, dtype=torch.bool, device=lam_c.device)
     convention = torch.zeros(batch, dtype=torch.bool, device=lam_c.device)
     inf = torch.tensor(math.inf, dtype=rdt, device=lam_c.device)
     ckey_im = torch.where(real_c, torch.zeros_like(lam_c.imag), lam_c.imag)
@@ -244,11 +244,99 @@ def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Ten
         rival = torch.where(in_p, -inf, s_i).amax(dim=-1, keepdim=True)
         good = (torch.isfinite(d1) & (torch.gather(m_i, -1, j) >= opt.mac_min)
                 & (rival <= s_j - opt.margin)).squeeze(-1)
-        ok &= good
+        good_all.scatter_(-1, i, good.unsqueeze(-1))
         choice.scatter_(-1, i, j)
         taken.scatter_(-1, j, True)
     chosen_mac = torch.gather(mac, -1, choice.unsqueeze(-1)).squeeze(-1)
-    return choice, ok, chosen_mac, convention
+    return choice, good_all, chosen_mac, convention
+
+
+def _take_columns(V: Tensor, idx: Tensor) -> Tensor:
+    """Columns ``idx`` (..., k) of ``V`` (..., N, M): shape (..., N, k)."""
+    return torch.gather(V, -1, idx.unsqueeze(-2).expand(*V.shape[:-1], idx.shape[-1]))
+
+
+@dataclass
+class _Cursor:
+    """Where a continuation stands: the tracked modes at the last accepted point."""
+
+    lam: Tensor  # (..., k)
+    vec: Tensor  # (..., N, k)
+    lam_prev: Tensor | None = None  # the modes one accepted step before (secant prediction)
+    h_prev: float | None = None  # the length of that step
+
+
+@dataclass(frozen=True)
+class _Leg:
+    """The accepted steps of one :func:`_walk` from ``a0`` to ``a1``."""
+
+    alphas: list[float]  # accepted parameters after a0, the last one a1
+    path: list[Tensor]  # (..., k) per accepted parameter
+    macs: list[Tensor]  # (..., k) MAC of each accepted step
+    choice: Tensor  # (..., k) indices into the eigen-decomposition at a1
+    ambiguous: Tensor  # (..., k) bool: a match accepted while ambiguous at the smallest step
+    crossed: Tensor  # (..., k) bool: a chosen candidate was not the one nearest the prediction
+
+
+def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float,
+          cursor: _Cursor, opt: _Options, h: float, *, hmin: float, hmax: float, grow: float,
+          strict: bool) -> _Leg:
+    """Continue the modes of ``cursor`` (updated in place) from ``a0`` to ``a1``.
+
+    Steps of ``h`` are halved while a match is ambiguous; a step that would fall below ``hmin``
+    raises (``strict``) or is accepted with the best assignment, and then the modes whose match
+    was ambiguous are flagged and no longer hold the step back until ``a1``.
+    """
+    direction = 1.0 if a1 > a0 else -1.0
+    shape = cursor.lam.shape
+    dev = cursor.lam.device
+    active = torch.ones(shape, dtype=torch.bool, device=dev)
+    ambiguous = torch.zeros(shape, dtype=torch.bool, device=dev)
+    crossed = torch.zeros(shape, dtype=torch.bool, device=dev)
+    alphas: list[float] = []
+    path: list[Tensor] = []
+    macs: list[Tensor] = []
+    choice = torch.zeros(shape, dtype=torch.int64, device=dev)
+    a = a0
+    while direction * (a1 - a) > 0:
+        remaining = direction * (a1 - a)
+        step = remaining if h >= remaining - 1e-9 * max(1.0, abs(a1)) else h
+        a_new = a1 if step == remaining else a + direction * step
+        lam_c, V_c = eig_at(a_new)
+        lam_cur, lam_prev = cursor.lam, cursor.lam_prev
+        pred = lam_cur if lam_prev is None else lam_cur + (lam_cur - lam_prev) * (
+            step / cursor.h_prev)
+        choice, good, mac, convention = _match(lam_cur, cursor.vec, pred, lam_c, V_c, opt)
+        if not bool((good | ~active).all()):
+            if h / 2.0 >= hmin:
+                h = h / 2.0
+                continue
+            if strict:
+                ok = good.all(dim=-1)
+                flat = torch.nonzero(~ok.reshape(-1)).flatten()[:5].tolist()
+                bad = [tuple(int(x) for x in np.unravel_index(f, tuple(ok.shape))) for f in flat]
+                raise RuntimeError(
+                    f"track_modes: tracking failed at alpha = {a:.6g} (no unambiguous match "
+                    f"for a step to {a_new:.6g} with the step below min_step = {hmin:g}); "
+                    f"ambiguous batch elements (first 5): {bad}"
+                )
+            ambiguous |= active & ~good
+            active &= good
+            logger.debug("continuation: ambiguous match accepted at %g (step %g)", a_new, step)
+        nearest = (lam_c.unsqueeze(-2) - pred.unsqueeze(-1)).abs().argmin(dim=-1)
+        crossed |= choice != nearest
+        cursor.lam_prev, cursor.h_prev = lam_cur, step
+        cursor.lam = torch.gather(lam_c, -1, choice)
+        cursor.vec = _take_columns(V_c, choice)
+        a = a_new
+        alphas.append(a)
+        path.append(cursor.lam)
+        macs.append(mac)
+        if bool(((mac >= 0.5 * (1.0 + opt.mac_min)) | ~active).all()) and not bool(
+                convention.any()):
+            h = min(h * grow, hmax)
+    return _Leg(alphas=alphas, path=path, macs=macs, choice=choice, ambiguous=ambiguous,
+                crossed=crossed)
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -367,55 +455,26 @@ def track_modes(
     opt = _Options(mac_min=float(mac_min), margin=_check_positive("margin", margin),
                    proximity_weight=_check_positive("proximity_weight", proximity_weight),
                    symmetry_tol=_check_positive("symmetry_tol", symmetry_tol))
-    direction = 1.0 if a1 > a0 else -1.0
-
     with torch.no_grad():
         A = _check_matrix(matrix_fn(a0), a0, None)
         shape = A.shape
         lam, V = torch.linalg.eig(A)
         idx = _start_indices(start, lam)
-        lam_cur = torch.gather(lam, -1, idx)
-        v_cur = torch.gather(V, -1, idx.unsqueeze(-2).expand(*V.shape[:-1], idx.shape[-1]))
-        lam_prev, h_prev = None, None
-        alphas, path = [a0], [lam_cur]
-        macs = [torch.ones(lam_cur.shape, dtype=A.dtype, device=A.device)]
-        a, h = a0, h0
-        while direction * (a1 - a) > 0:
-            remaining = direction * (a1 - a)
-            step = remaining if h >= remaining - 1e-9 * max(1.0, abs(a1)) else h
-            a_new = a1 if step == remaining else a + direction * step
-            lam_c, V_c = torch.linalg.eig(_check_matrix(matrix_fn(a_new), a_new, shape))
-            pred = lam_cur if lam_prev is None else lam_cur + (lam_cur - lam_prev) * (step / h_prev)
-            choice, ok, mac, convention = _match(lam_cur, v_cur, pred, lam_c, V_c, opt)
-            if not bool(ok.all()):
-                h = h / 2.0
-                if h < hmin:
-                    flat = torch.nonzero(~ok.reshape(-1)).flatten()[:5].tolist()
-                    bad = [tuple(int(x) for x in np.unravel_index(f, tuple(ok.shape)))
-                           for f in flat]
-                    raise RuntimeError(
-                        f"track_modes: tracking failed at alpha = {a:.6g} (no unambiguous match "
-                        f"for a step to {a_new:.6g} with the step below min_step = {hmin:g}); "
-                        f"ambiguous batch elements (first 5): {bad}"
-                    )
-                continue
-            lam_prev, h_prev = lam_cur, step
-            lam_cur = torch.gather(lam_c, -1, choice)
-            v_cur = torch.gather(V_c, -1, choice.unsqueeze(-2).expand(*V_c.shape[:-1],
-                                                                     choice.shape[-1]))
-            a = a_new
-            alphas.append(a)
-            path.append(lam_cur)
-            macs.append(mac)
-            if bool((mac >= 0.5 * (1.0 + opt.mac_min)).all()) and not bool(convention.any()):
-                h = min(h * grow, hmax)
-    logger.debug("track_modes: %d steps from %g to %g, batch %s", len(alphas), a0, a1,
+        cursor = _Cursor(lam=torch.gather(lam, -1, idx), vec=_take_columns(V, idx))
+
+        def eig_at(a: float) -> tuple[Tensor, Tensor]:
+            return torch.linalg.eig(_check_matrix(matrix_fn(a), a, shape))
+
+        leg = _walk(eig_at, a0, a1, cursor, opt, h0, hmin=hmin, hmax=hmax, grow=grow,
+                    strict=True)
+    logger.debug("track_modes: %d steps from %g to %g, batch %s", 1 + len(leg.alphas), a0, a1,
                  tuple(shape[:-2]))
     return ModeTrack(
-        alpha=torch.tensor(alphas, dtype=A.dtype, device=A.device),
-        path=torch.stack(path, dim=-2),
-        vectors=v_cur,
-        mac=torch.stack(macs, dim=-2),
+        alpha=torch.tensor([a0, *leg.alphas], dtype=A.dtype, device=A.device),
+        path=torch.stack([torch.gather(lam, -1, idx), *leg.path], dim=-2),
+        vectors=cursor.vec,
+        mac=torch.stack([torch.ones(idx.shape, dtype=A.dtype, device=A.device), *leg.macs],
+                        dim=-2),
     )
 
 
