@@ -221,8 +221,11 @@ def clustering(rounds: int, baseline: pathlib.Path | None) -> dict[str, Any]:
                "inertia_median": statistics.median(x["inertia"] for x in v), "runs": v}
         for name, v in km.items()}}
     k = out["kmeans_20000x3_k8"]
-    for name in paths:
+    for name in paths:  # the ratio of the medians, and per data set (same blobs, same round)
         k[name]["ratio_to_sklearn"] = k[name]["cpu_s_median"] / k["sklearn"]["cpu_s_median"]
+        per_round = [a["cpu_s"] / b["cpu_s"] for a, b in zip(km[name], km["sklearn"], strict=True)]
+        k[name]["ratio_to_sklearn_per_round"] = {
+            "median": statistics.median(per_round), "max": max(per_round)}
     sub: dict[str, Any] = {}
     for n in (10_000, 50_000):
         for name, path in paths.items():
@@ -320,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cluster-worker", help=argparse.SUPPRESS)
     ap.add_argument("--no-clustering", action="store_true",
                     help="skip the k-means / subtractive clustering timings")
-    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES),
+                    help="hybrid-epoch cases to run (none: the clustering timings only)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--baseline", type=pathlib.Path,
                     help="another checkout to time beside this one (e.g. a git worktree)")

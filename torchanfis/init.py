@@ -120,22 +120,35 @@ def _sq_dists(a: Tensor, b: Tensor) -> Tensor:
 
 #: elements of the (samples x centres) score block of one k-means assignment step
 _ASSIGN_BLOCK = 2**18
+#: A Lloyd step in which more than ``n_samples // _FULL_UPDATE_FRACTION`` samples change cluster
+#: recomputes the cluster sums from scratch; in the others only the samples that moved are
+#: subtracted from their old cluster's sum and added to their new one's (the late iterations
+#: move a few samples, and this skips a pass over the data).
+_FULL_UPDATE_FRACTION = 4
 
 
-def _assign(XT: Tensor, centers: Tensor) -> Tensor:
+def _assign(XT1: Tensor, centers: Tensor) -> Tensor:
     """Index of the nearest centre of every sample, shape (n_samples,), int64.
 
-    ``XT`` is the transposed data (n_features, n_samples), contiguous. The index minimises
-    ``||c_j||^2 - 2 x . c_j`` (``||x||^2`` is common to the sample): one ``addmm`` per block
-    of at most :data:`_ASSIGN_BLOCK` scores, laid out (k, block) so that the minimum runs
-    over the short axis (about twice the speed of the (block, k) layout at k = 8).
+    ``XT1`` is the transposed data with a row of ones below it (n_features + 1, n_samples),
+    contiguous. The index maximises ``x . c_j - ||c_j||^2 / 2`` (half of ``-||x - c_j||^2``
+    without the sample's own ``||x||^2``), so one ``mm`` of the centres with ``-||c_j||^2 / 2``
+    appended against ``XT1`` gives every score (no broadcast copy of a bias term), per block of
+    at most :data:`_ASSIGN_BLOCK` scores, laid out (k, block) so that the maximum runs over the
+    short axis (about twice the speed of the (block, k) layout at k = 8).
     """
-    cn = (centers * centers).sum(-1).unsqueeze(1)  # (k, 1)
+    scored = torch.cat([centers, (centers * centers).sum(-1, keepdim=True).mul_(-0.5)], 1)
     cols = max(1, _ASSIGN_BLOCK // max(1, centers.shape[0]))
     return torch.cat([
-        torch.addmm(cn, centers, XT[:, s : s + cols], alpha=-2.0).min(0).indices
-        for s in range(0, XT.shape[1], cols)
+        torch.mm(scored, XT1[:, s : s + cols]).max(0).indices
+        for s in range(0, XT1.shape[1], cols)
     ])
+
+
+def _cluster_sums(X: Tensor, labels: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    """Member counts (k,), int64, and per-cluster sums of the samples (k, n_features)."""
+    sums = X.new_zeros(k, X.shape[1]).index_add_(0, labels, X)
+    return torch.bincount(labels, minlength=k), sums
 
 
 def _residuals(X: Tensor, centers: Tensor, labels: Tensor) -> Tensor:
@@ -231,14 +244,14 @@ def kmeans(
     gen = _generator(seed)
     XT = X.mT.contiguous()
     xn = (X * X).sum(-1)
+    XT1 = torch.cat([XT, XT.new_ones(1, n)])
 
     best: tuple[float, Tensor, Tensor] | None = None
     for _ in range(n_init):
         centers = _kmeanspp(X, XT, xn, k, gen)
-        labels = _assign(XT, centers)
+        labels = _assign(XT1, centers)
+        counts, sums = _cluster_sums(X, labels, k)
         for _it in range(n_iter):
-            counts = torch.bincount(labels, minlength=k).to(X.dtype)
-            sums = torch.zeros_like(centers).index_add_(0, labels, X)
             empty = counts == 0
             centers = torch.where(
                 empty.unsqueeze(-1), centers, sums / counts.clamp_min(1).unsqueeze(-1)
@@ -246,9 +259,16 @@ def kmeans(
             if bool(empty.any()):  # re-seed empty clusters at the worst-explained samples
                 worst = _residuals(X, centers, labels).argsort(descending=True)
                 centers[empty] = X[worst[: int(empty.sum())]]
-            new_labels = _assign(XT, centers)
-            if torch.equal(new_labels, labels):
+            new_labels = _assign(XT1, centers)
+            moved = (new_labels != labels).nonzero().squeeze(1)
+            if moved.numel() == 0:
                 break
+            if moved.numel() > n // _FULL_UPDATE_FRACTION:
+                counts, sums = _cluster_sums(X, new_labels, k)
+            else:  # move only the samples that changed cluster
+                src, dst, Xm = labels[moved], new_labels[moved], X[moved]
+                counts += torch.bincount(dst, minlength=k) - torch.bincount(src, minlength=k)
+                sums.index_add_(0, dst, Xm).index_add_(0, src, Xm, alpha=-1)
             labels = new_labels
         inertia = float(_residuals(X, centers, labels).sum())
         if best is None or inertia < best[0]:
