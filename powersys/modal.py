@@ -46,6 +46,11 @@ __all__ = [
     "min_damping",
     "label_modes",
     "MODE_LABELS",
+    "RotorModes",
+    "rotor_modes",
+    "ROTOR_THRESHOLD",
+    "DOMINANT_THRESHOLD",
+    "EM_BAND_HZ",
     "plot_s_plane",
 ]
 
@@ -428,19 +433,70 @@ def _check_inputs(
         dup = sorted({s for s in names if names.count(s) > 1})
         raise ValueError(f"state_names must be unique, got duplicates {dup}")
 
-    if isinstance(em_states, str):
-        em_states = (em_states,)
-    if not isinstance(em_states, Sequence) or not all(isinstance(s, str) for s in em_states):
-        raise TypeError(f"em_states must be a sequence of str, got {em_states!r}")
-    present = tuple(s for s in em_states if s in names)
+    return a, names, _match_states(names, em_states, "em_states")
+
+
+def _match_states(
+    state_names: Sequence[str], states: Sequence[str] | str, name: str = "states"
+) -> tuple[str, ...]:
+    """The entries of ``state_names`` that ``states`` names (the rotor states of any model).
+
+    Parameters
+    ----------
+    state_names : sequence of str
+        The model's state names.
+    states : sequence of str or str
+        Wanted names, e.g. ``("delta", "omega")``. Matched exactly; where none matches exactly,
+        every ``"<device>.<state>"`` name whose last part is one of them (a multi-machine
+        model's ``"G1.delta"``, ``"G2.omega"``, ...).
+    name : str
+        The argument's name for the error messages.
+
+    Returns
+    -------
+    tuple of str
+        The matching names in the order of ``states`` (exact) or of ``state_names`` (devices).
+
+    Raises
+    ------
+    TypeError
+        ``states`` not a string or a sequence of strings.
+    ValueError
+        Nothing matches.
+    """
+    if isinstance(states, str):
+        states = (states,)
+    if not isinstance(states, Sequence) or not all(isinstance(s, str) for s in states):
+        raise TypeError(f"{name} must be a sequence of str, got {states!r}")
+    names = tuple(state_names)
+    present = tuple(s for s in states if s in names)
     if not present:  # a multi-machine model's "<device>.<state>" names
-        present = tuple(n for n in names if any(n.endswith("." + s) for s in em_states))
+        present = tuple(n for n in names if any(n.endswith("." + s) for s in states))
     if not present:
         raise ValueError(
-            f"em_states {tuple(em_states)} matches none of state_names {names} (names are "
+            f"{name} {tuple(states)} matches none of state_names {names} (names are "
             "matched exactly, else as '<device>.<state>')"
         )
-    return a, names, present
+    return present
+
+
+def _participation(right: torch.Tensor, left: torch.Tensor) -> torch.Tensor:
+    """Participation factors ``p_ki = |v_ki w_ik| / sum_j |v_ji w_ij|`` from the eigenvectors.
+
+    Parameters
+    ----------
+    right : torch.Tensor, shape (..., n, n), complex
+        Right eigenvectors as columns.
+    left : torch.Tensor, shape (..., n, n), complex
+        Left eigenvectors as rows, ``left = right^{-1}``.
+
+    Returns
+    -------
+    torch.Tensor, shape (..., n_states, n_modes), real
+        Each mode's column sums to 1 (Pérez-Arriaga et al. 1982, magnitude form).
+    """
+    raw = (right * left.transpose(-1, -2)).abs()  # raw[k, i] = |v_ki w_ik|
+    return raw / raw.sum(dim=-2, keepdim=True)
 
 
 def _sort_order(lam: torch.Tensor) -> torch.Tensor:
@@ -543,8 +599,7 @@ def modal_analysis(
             stacklevel=2,
         )
 
-    raw = (right * left.transpose(-1, -2)).abs()  # raw[k, i] = |v_ki w_ik|
-    participation = raw / raw.sum(dim=-2, keepdim=True)
+    participation = _participation(right, left)
     if not bool(torch.isfinite(participation.detach()).all()):
         raise ValueError("A is defective (participation factors are not finite)")
 
@@ -696,6 +751,290 @@ def label_modes(
     code = torch.where((code == 1) & ~real, torch.full_like(code, 3), code)
     code = torch.where(_swing_mask(result, swing_index), torch.zeros_like(code), code)
     return np.asarray(MODE_LABELS, dtype=object)[code.cpu().numpy()]
+
+
+# --------------------------------------------------------------------------------------------
+# the modes of the rotor
+# --------------------------------------------------------------------------------------------
+#: Default rotor participation [0, 1] at or above which :func:`rotor_modes` lists a mode.
+ROTOR_THRESHOLD = 0.1
+#: Default rotor participation that a dominant swing mode must exceed (more than half of the
+#: mode's participation in the rotor states: more than all the other states together).
+DOMINANT_THRESHOLD = 0.5
+#: Default electromechanical band [Hz] of the band-limited ζ_min (Kundur 1994, section 12.1).
+EM_BAND_HZ = (0.1, 2.0)
+
+
+@dataclass(frozen=True, eq=False)
+class RotorModes:
+    """The modes in which the rotor states participate (returned by :func:`rotor_modes`).
+
+    Every mode of the :class:`ModalResult` is kept (same order); ``listed`` marks the ones to
+    report. A conjugate pair counts once: only its member with positive imaginary part can be
+    listed or dominant (both members have the same participation).
+
+    Attributes
+    ----------
+    eigenvalues : torch.Tensor, shape (..., n), complex
+        As ``ModalResult.eigenvalues``.
+    damping : torch.Tensor, shape (..., n), real
+        ``zeta`` of every mode.
+    frequency_hz : torch.Tensor, shape (..., n), real
+        ``|Im lambda| / 2 pi``.
+    rotor_participation : torch.Tensor, shape (..., n), real
+        ``sum_{k in rotor_states} p_ki``: the rotor states' share of each mode, in [0, 1].
+    listed : torch.Tensor, shape (..., n), bool
+        Upper member of a pair, or a real mode, with ``rotor_participation >= threshold``.
+    dominant : torch.Tensor, shape (...,), bool
+        Some mode's rotor participation exceeds ``dominant_threshold`` (a dominant swing
+        mode exists); False reads "no dominant swing mode".
+    dominant_index : torch.Tensor, shape (...,), int64
+        The mode (upper member or real) with the largest rotor participation; the dominant
+        swing mode where ``dominant``, else only the largest share.
+    zeta_min_all : torch.Tensor, shape (...,), real
+        Smallest ``zeta`` over every oscillatory mode (``Im lambda > osc_tol``); 1 where none.
+    zeta_min_band : torch.Tensor, shape (...,), real
+        Smallest ``zeta`` over the oscillatory modes with ``band_hz[0] <= f <= band_hz[1]``;
+        1 where none.
+    rotor_states : tuple of str
+        The states summed (e.g. ``("delta", "omega")`` or every ``"G<i>.delta"``,
+        ``"G<i>.omega"`` of a network model).
+    threshold, dominant_threshold : float
+        The listing and the dominance thresholds used.
+    band_hz : (float, float)
+        The band of ``zeta_min_band``.
+    """
+
+    eigenvalues: torch.Tensor
+    damping: torch.Tensor
+    frequency_hz: torch.Tensor
+    rotor_participation: torch.Tensor
+    listed: torch.Tensor
+    dominant: torch.Tensor
+    dominant_index: torch.Tensor
+    zeta_min_all: torch.Tensor
+    zeta_min_band: torch.Tensor
+    rotor_states: tuple[str, ...]
+    threshold: float
+    dominant_threshold: float
+    band_hz: tuple[float, float]
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """Leading batch shape ``(...)``."""
+        return self.eigenvalues.shape[:-1]
+
+    def _index(self, index: Index) -> tuple[int, ...]:
+        idx = () if index is None else ((int(index),) if isinstance(index, (int, np.integer))
+                                        else tuple(index))
+        if len(idx) != len(self.batch_shape) or not all(
+                -s <= i < s for i, s in zip(idx, self.batch_shape, strict=True)):
+            raise ValueError(f"index must select one system of the batch shape "
+                             f"{tuple(self.batch_shape)}, got index={index!r}")
+        return idx
+
+    def modes(self, index: Index = None) -> list[dict[str, float]]:
+        """The listed modes of one system, largest rotor participation first.
+
+        Parameters
+        ----------
+        index : int or tuple of int or None
+            Which system of the batch; required unless the batch shape is ``()``.
+
+        Returns
+        -------
+        list of dict
+            ``{"mode", "real", "imag", "hz", "zeta", "rotor_participation"}`` per listed mode
+            (``mode``: the index into ``eigenvalues``; ``imag >= 0``).
+        """
+        idx = self._index(index)
+        part = self.rotor_participation[idx].detach().cpu().double()
+        keep = torch.nonzero(self.listed[idx].cpu()).flatten()
+        keep = keep[torch.argsort(part[keep], descending=True, stable=True)]
+        lam = self.eigenvalues[idx].detach().cpu().to(torch.complex128)
+        return [{"mode": int(i), "real": float(lam[i].real), "imag": float(lam[i].imag),
+                 "hz": float(self.frequency_hz[idx][i]), "zeta": float(self.damping[idx][i]),
+                 "rotor_participation": float(part[i])} for i in keep.tolist()]
+
+    def to_dict(self, index: Index = None) -> dict[str, Any]:
+        """JSON-ready summary of one system: ``modes`` (:meth:`modes`), ``dominant``,
+        ``dominant_mode`` (the mode's dict, None where not dominant), ``max_rotor_participation``,
+        ``zeta_min_all``, ``zeta_min_band``, ``band_hz``, ``rotor_states``, ``threshold``,
+        ``dominant_threshold``."""
+        idx = self._index(index)
+        j = int(self.dominant_index[idx])
+        lam = complex(self.eigenvalues[idx][j].detach().cpu().to(torch.complex128))
+        top = {"mode": j, "real": lam.real, "imag": lam.imag,
+               "hz": float(self.frequency_hz[idx][j]), "zeta": float(self.damping[idx][j]),
+               "rotor_participation": float(self.rotor_participation[idx][j])}
+        return {
+            "modes": self.modes(index),
+            "dominant": bool(self.dominant[idx]),
+            "dominant_mode": top if bool(self.dominant[idx]) else None,
+            "max_rotor_participation": top["rotor_participation"],
+            "zeta_min_all": float(self.zeta_min_all[idx]),
+            "zeta_min_band": float(self.zeta_min_band[idx]),
+            "band_hz": list(self.band_hz),
+            "rotor_states": list(self.rotor_states),
+            "threshold": self.threshold,
+            "dominant_threshold": self.dominant_threshold,
+        }
+
+    def describe(self, index: Index = None) -> str:
+        """A printable summary of one system: the listed modes, the dominance verdict (``"no
+        dominant swing mode"`` where no mode's rotor share exceeds ``dominant_threshold``) and
+        both ζ_min.
+
+        Parameters
+        ----------
+        index : int or tuple of int or None
+            Which system of the batch; required unless the batch shape is ``()``.
+        """
+        d = self.to_dict(index)
+        who = "+".join(self.rotor_states) if len(self.rotor_states) <= 4 else (
+            f"{len(self.rotor_states)} rotor states")
+        lines = [f"modes with {who} participation >= {self.threshold:g}:"]
+        for m in d["modes"]:
+            eig = (f"{m['real']:.3f} ± j{m['imag']:.3f}" if m["imag"] > 0
+                   else f"{m['real']:.3f} (real)")
+            lines.append(f"  {eig:<22} f {m['hz']:.3f} Hz  ζ {m['zeta']:.3f}  "
+                         f"participation {m['rotor_participation']:.3f}")
+        if not d["modes"]:
+            lines.append("  (none)")
+        if d["dominant"]:
+            m = d["dominant_mode"]
+            lines.append(f"dominant swing mode: mode {m['mode']} (participation "
+                         f"{m['rotor_participation']:.3f} > {self.dominant_threshold:g})")
+        else:
+            lines.append(f"no dominant swing mode: the largest rotor participation is "
+                         f"{d['max_rotor_participation']:.3f} <= {self.dominant_threshold:g}")
+        lo, hi = self.band_hz
+        lines.append(f"ζ_min {d['zeta_min_all']:.3f} over all oscillatory modes, "
+                     f"{d['zeta_min_band']:.3f} in {lo:g}-{hi:g} Hz")
+        return "\n".join(lines)
+
+
+def rotor_modes(
+    result: ModalResult,
+    threshold: float = ROTOR_THRESHOLD,
+    *,
+    dominant: float = DOMINANT_THRESHOLD,
+    band_hz: tuple[float, float] = EM_BAND_HZ,
+    rotor_states: Sequence[str] | None = None,
+    osc_tol: float | None = None,
+) -> RotorModes:
+    """Every mode with a rotor (δ + ω) participation of at least ``threshold``, and ζ_min.
+
+    The rotor participation of mode ``i`` is ``sum_{k in rotor states} p_ki`` with the
+    participation factors of :func:`modal_analysis` (magnitude form, each mode's column summing
+    to 1; Pérez-Arriaga et al. 1982, Kundur 1994 section 12.2), summed over every rotor state of
+    the model (SMIB ``delta``, ``omega``; a network's ``G1.delta``, ``G1.omega``, ``G2.delta``
+    ...). A mode is *dominant* when that share exceeds ``dominant``: with the default 0.5 the
+    rotor states carry more of the mode than all the other states together. Where no mode
+    qualifies there is **no dominant swing mode**: the rotor oscillation is shared between
+    modes, and no single eigenvalue can be reported as "the" swing mode.
+
+    ζ_min is reported twice: over every oscillatory mode (``Im lambda > osc_tol``, control
+    modes above 2 Hz included) and over the band ``band_hz`` (default 0.1-2 Hz, the
+    electromechanical band); a band-limited ζ_min alone can miss a poorly damped mode that
+    shares the rotor participation just outside the band.
+
+    Parameters
+    ----------
+    result : ModalResult
+        From :func:`modal_analysis`, batch shape ``(...)``, ``n`` modes.
+    threshold : float in [0, 1], default 0.1
+        Rotor participation at or above which a mode is listed.
+    dominant : float in [0, 1), default 0.5
+        Rotor participation a dominant swing mode must exceed.
+    band_hz : (float, float), default (0.1, 2.0)
+        ``0 <= low < high``: the band of ``zeta_min_band`` (inclusive edges).
+    rotor_states : sequence of str, optional
+        The rotor states (matched like ``em_states`` of :func:`modal_analysis`: exactly, else as
+        ``"<device>.<state>"``); default ``result.em_states``.
+    osc_tol : float, optional
+        ``|Im lambda|`` at or below which a mode is real (default ``sqrt(eps) max(1, max
+        |lambda|)`` per system, as in :func:`modal_analysis`).
+
+    Returns
+    -------
+    RotorModes
+        Tensors of batch shape ``(...)``; ``zeta_min_all`` and ``zeta_min_band`` keep the
+        autograd graph of ``result.eigenvalues``.
+
+    Raises
+    ------
+    TypeError
+        ``result`` not a :class:`ModalResult`.
+    ValueError
+        A threshold or the band out of range, ``rotor_states`` matching no state (each names
+        the argument).
+
+    Examples
+    --------
+    >>> import torch
+    >>> A = torch.tensor([[0.0, 1.0, 0.0], [-25.0, -1.0, 2.0], [0.0, 0.0, -10.0]],
+    ...                  dtype=torch.float64)
+    >>> rm = rotor_modes(modal_analysis(A, ["delta", "omega", "Efd"]))
+    >>> [round(m["rotor_participation"], 3) for m in rm.modes()], bool(rm.dominant)
+    ([1.0], True)
+    """
+    if not isinstance(result, ModalResult):
+        raise TypeError(f"result must be a ModalResult, got {type(result).__name__}")
+    threshold = real_number(threshold, "threshold")
+    if not 0.0 <= threshold <= 1.0:
+        raise ValueError(f"threshold must lie in [0, 1], got {threshold!r}")
+    dominant = real_number(dominant, "dominant")
+    if not 0.0 <= dominant < 1.0:
+        raise ValueError(f"dominant must lie in [0, 1), got {dominant!r}")
+    try:
+        lo, hi = (real_number(x, "band_hz") for x in band_hz)
+    except (TypeError, ValueError):
+        raise ValueError(f"band_hz must be a pair (low, high) of numbers, got {band_hz!r}"
+                         ) from None
+    if not (0.0 <= lo < hi and math.isfinite(lo)):
+        raise ValueError(f"band_hz must satisfy 0 <= low < high, got {band_hz!r}")
+    states = result.em_states if rotor_states is None else _match_states(
+        result.state_names, rotor_states, "rotor_states")
+    rows = torch.tensor([result.state_names.index(s) for s in states],
+                        device=result.participation.device)
+    part = result.participation.detach().index_select(-2, rows).sum(dim=-2)  # (..., n)
+    lam = result.eigenvalues
+    lam_d = lam.detach()
+    if osc_tol is None:
+        tol = math.sqrt(torch.finfo(lam_d.real.dtype).eps) * torch.clamp(
+            lam_d.abs().amax(dim=-1, keepdim=True), min=1.0)
+    else:
+        if not (osc_tol >= 0 and math.isfinite(osc_tol)):
+            raise ValueError(f"osc_tol must be a finite non-negative number, got {osc_tol!r}")
+        tol = torch.full_like(lam_d.real[..., :1], float(osc_tol))
+    oscillatory = lam_d.imag > tol
+    eligible = lam_d.imag >= -tol  # one member per pair, and every real mode
+    masked = torch.where(eligible, part, torch.full_like(part, -math.inf))
+    top = torch.argmax(masked, dim=-1)  # ties: the first in the sorted order
+    best = torch.gather(part, -1, top.unsqueeze(-1)).squeeze(-1)
+    zeta = result.damping
+    one = torch.ones_like(zeta)
+    f = result.frequency_hz.detach()
+    in_band = oscillatory & (f >= lo) & (f <= hi)
+    zmin_all = torch.amin(torch.where(oscillatory, zeta, one), dim=-1)
+    zmin_band = torch.amin(torch.where(in_band, zeta, one), dim=-1)
+    logger.debug("rotor_modes: batch %s, rotor states %s", tuple(lam.shape[:-1]), states)
+    return RotorModes(
+        eigenvalues=lam,
+        damping=zeta,
+        frequency_hz=result.frequency_hz,
+        rotor_participation=part,
+        listed=eligible & (part >= threshold),
+        dominant=best > dominant,
+        dominant_index=top.to(torch.int64),
+        zeta_min_all=zmin_all,
+        zeta_min_band=zmin_band,
+        rotor_states=tuple(states),
+        threshold=threshold,
+        dominant_threshold=dominant,
+        band_hz=(lo, hi),
+    )
 
 
 # --------------------------------------------------------------------------------------------

@@ -23,11 +23,13 @@ from scipy.optimize import linear_sum_assignment
 from powersys.modal import (
     MODE_LABELS,
     ModalResult,
+    RotorModes,
     damping_ratio,
     label_modes,
     min_damping,
     modal_analysis,
     plot_s_plane,
+    rotor_modes,
 )
 
 F64 = torch.float64
@@ -706,3 +708,147 @@ def test_em_states_match_a_multi_machine_models_named_states():
                                                         rel=1e-12)
     with pytest.raises(ValueError, match="matches none of state_names"):
         modal_analysis(A, ["a", "b", "c", "d", "e"])
+
+
+# --------------------------------------------------------------------------------------------
+# participation against the eigenvalue sensitivity; the rotor modes (rotor_modes)
+# --------------------------------------------------------------------------------------------
+def test_participation_is_the_eigenvalue_sensitivity_to_the_diagonal():
+    """Pérez-Arriaga et al. (1982): the complex participation v_ki w_ik = d lambda_i / d a_kk.
+    The magnitude form is checked against a central difference of numpy's eigenvalues."""
+    rng = np.random.default_rng(11)
+    S = rng.standard_normal((5, 5)) + 3 * np.eye(5)  # a fixed, well-conditioned basis
+    blocks = scipy.linalg.block_diag(oscillator(0.1, 6.0), oscillator(0.3, 2.0), [[-4.0]])
+    A = S @ blocks @ np.linalg.inv(S)
+    res = modal_analysis(A, ["delta", "omega", "x2", "x3", "x4"])
+    lam = res.eigenvalues.numpy()
+    h = 1e-6
+    sens = np.zeros((5, 5), dtype=complex)  # sens[k, i] = d lambda_i / d a_kk
+    for k in range(5):
+        E = np.zeros((5, 5))
+        E[k, k] = h
+        up, dn = np.linalg.eigvals(A + E), np.linalg.eigvals(A - E)
+        for i, z in enumerate(lam):
+            sens[k, i] = (up[np.argmin(abs(up - z))] - dn[np.argmin(abs(dn - z))]) / (2 * h)
+    np.testing.assert_allclose(sens.sum(axis=0), 1.0, atol=1e-7)  # sum_k p_ki = w_i v_i = 1
+    expected = np.abs(sens) / np.abs(sens).sum(axis=0, keepdims=True)
+    np.testing.assert_allclose(res.participation.numpy(), expected, atol=1e-7)
+
+
+def shared_rotor_system(coupling: float) -> np.ndarray:
+    """Two identical oscillators (delta, omega) and (x, y) coupled symmetrically through their
+    accelerations, a 3 Hz control pair (zeta 0.05) and a 0.05 Hz pair (zeta 0.02).
+
+    With coupling c the two first modes are (u, u)/sqrt2 and (u, -u)/sqrt2 with frequencies
+    sqrt(w^2 -+ c): each has rotor participation exactly 1/2 (no dominant swing mode)."""
+    osc = oscillator(0.2, 2 * math.pi * 1.0)
+    C = np.array([[0.0, 0.0], [coupling, 0.0]])
+    pair = np.block([[osc, C], [C, osc]])
+    return scipy.linalg.block_diag(pair, oscillator(0.05, 2 * math.pi * 3.0 / math.sqrt(
+        1 - 0.05**2)), oscillator(0.02, 2 * math.pi * 0.05 / math.sqrt(1 - 0.02**2)))
+
+
+SHARED_NAMES = ["delta", "omega", "x", "y", "tcsc.a", "tcsc.b", "wind.a", "wind.b"]
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_rotor_modes_shared_participation_and_both_zeta_min(dtype):
+    A = torch.tensor(shared_rotor_system(8.0), dtype=dtype)
+    rm = rotor_modes(modal_analysis(A, SHARED_NAMES))
+    assert isinstance(rm, RotorModes) and rm.batch_shape == ()
+    tol = 1e-4 if dtype == F32 else 1e-10
+    listed = rm.modes()
+    assert len(listed) == 2  # the two coupled modes, one entry per conjugate pair
+    np.testing.assert_allclose([m["rotor_participation"] for m in listed], [0.5, 0.5], atol=tol)
+    w = 2 * math.pi
+    wn = sorted(math.sqrt(w * w + s * 8.0) for s in (-1.0, 1.0))  # undamped natural frequencies
+    for m in listed:
+        lam = complex(m["real"], m["imag"])
+        assert m["imag"] > 0
+        # the closed form: lambda^2 + 2 zeta w lambda + w^2 -+ c = 0, zeta w = 0.2 w fixed
+        assert min(abs(lam * lam + 0.4 * w * lam + wn_i**2) for wn_i in wn) < 1e3 * tol
+        assert m["zeta"] == pytest.approx(-lam.real / abs(lam), abs=tol)
+        assert m["hz"] == pytest.approx(lam.imag / (2 * math.pi), abs=tol)
+    # the two modes share the rotor: no single dominant one (0.5 sits on the default rule's
+    # edge, so one just above and one just below it)
+    res = modal_analysis(A, SHARED_NAMES)
+    assert not bool(rotor_modes(res, dominant=0.55).dominant)
+    assert bool(rotor_modes(res, dominant=0.45).dominant)
+    assert "no dominant swing mode: the largest rotor participation is 0.500 <= 0.55" in (
+        rotor_modes(res, dominant=0.55).describe())
+    # zeta_min over every oscillatory mode (the 0.05 Hz pair counts) and in 0.1-2 Hz
+    assert float(rm.zeta_min_all) == pytest.approx(0.02, abs=tol)
+    zeta_pair = min(m["zeta"] for m in listed)
+    assert float(rm.zeta_min_band) == pytest.approx(zeta_pair, abs=tol)
+    assert float(rm.zeta_min_band) == pytest.approx(
+        float(min_damping(rm.eigenvalues, 0.1, 2.0)), abs=tol)
+    # the band to 5 Hz takes in the 3 Hz control pair
+    rm5 = rotor_modes(modal_analysis(A, SHARED_NAMES), band_hz=(0.1, 5.0))
+    assert float(rm5.zeta_min_band) == pytest.approx(0.05, abs=tol)
+
+
+def test_rotor_modes_dominant_batched_thresholds_and_json():
+    A = torch.tensor(np.stack([shared_rotor_system(8.0), shared_rotor_system(0.0)]),
+                     dtype=F64)
+    A[1, 2:4, 2:4] = torch.tensor(oscillator(0.2, 2 * math.pi * 1.7))  # detuned, decoupled
+    rm = rotor_modes(modal_analysis(A, SHARED_NAMES), dominant=0.55)
+    assert rm.batch_shape == (2,)
+    assert rm.dominant.tolist() == [False, True]
+    d = rm.to_dict(1)
+    json.dumps(d)
+    assert d["dominant_mode"]["rotor_participation"] == pytest.approx(1.0, abs=1e-12)
+    assert d["dominant_mode"]["hz"] == pytest.approx(math.sqrt(1 - 0.04), rel=1e-12)
+    assert [m["mode"] for m in d["modes"]] == [int(rm.dominant_index[1])]
+    assert rm.to_dict(0)["dominant_mode"] is None
+    assert rm.to_dict(0)["max_rotor_participation"] == pytest.approx(0.5, abs=1e-10)
+    assert "dominant swing mode: mode" in rm.describe(1)
+    # the listing threshold is inclusive; the dominance threshold is strict
+    res = modal_analysis(A, SHARED_NAMES)
+    assert len(rotor_modes(res, 0.5 - 1e-9).modes(0)) == 2
+    assert len(rotor_modes(res, 0.6).modes(0)) == 0
+    assert rotor_modes(res, dominant=0.45).dominant.tolist() == [True, True]
+    assert rotor_modes(res).dominant_threshold == 0.5
+    # other rotor states: the (x, y) oscillator
+    other = rotor_modes(res, rotor_states=["x", "y"])
+    assert other.rotor_states == ("x", "y")
+    assert other.to_dict(1)["dominant_mode"]["hz"] == pytest.approx(1.7 * math.sqrt(0.96))
+    with pytest.raises(ValueError, match="index"):
+        rm.describe()
+
+
+def test_rotor_modes_sum_every_machine_of_a_network():
+    w1, w2 = 2 * torch.pi * 1.0, 2 * torch.pi * 2.0
+    A = torch.zeros(5, 5, dtype=torch.float64)
+    A[0, 1], A[1, 0], A[1, 1] = 1.0, -w1 * w1, -0.2
+    A[2, 3], A[3, 2], A[3, 3] = 1.0, -w2 * w2, -2.0
+    A[3, 0] = 3.0  # G2 is pushed by G1's angle: G1's mode shows in G2's states as well
+    A[4, 4] = -5.0
+    names = ["G1.delta", "G1.omega", "G2.delta", "G2.omega", "G1.exc.Efd"]
+    rm = rotor_modes(modal_analysis(A, names))
+    assert rm.rotor_states == ("G1.delta", "G1.omega", "G2.delta", "G2.omega")
+    # every oscillatory mode lives in rotor states only: participation 1, summed over machines
+    np.testing.assert_allclose([m["rotor_participation"] for m in rm.modes()], [1.0, 1.0],
+                               atol=1e-12)
+    g1 = rotor_modes(modal_analysis(A, names), rotor_states=["G1.delta", "G1.omega"])
+    shares = sorted(m["rotor_participation"] for m in g1.modes(None))
+    assert len(shares) == 1 and shares[0] == pytest.approx(1.0, abs=1e-12)  # G1's own mode
+
+
+def test_rotor_modes_bad_inputs_name_the_argument():
+    res = modal_analysis(torch.tensor(shared_rotor_system(8.0)), SHARED_NAMES)
+    with pytest.raises(TypeError, match="result must be a ModalResult"):
+        rotor_modes(res.eigenvalues)
+    with pytest.raises(ValueError, match="threshold must lie in"):
+        rotor_modes(res, 1.5)
+    with pytest.raises(ValueError, match="dominant must lie in"):
+        rotor_modes(res, dominant=1.0)
+    with pytest.raises(ValueError, match="band_hz"):
+        rotor_modes(res, band_hz=(2.0, 1.0))
+    with pytest.raises(ValueError, match="band_hz"):
+        rotor_modes(res, band_hz=(-0.1, 2.0))
+    with pytest.raises(ValueError, match="band_hz"):
+        rotor_modes(res, band_hz=(0.1,))
+    with pytest.raises(ValueError, match="rotor_states"):
+        rotor_modes(res, rotor_states=["G1.delta"])
+    with pytest.raises(ValueError, match="osc_tol"):
+        rotor_modes(res, osc_tol=-1.0)
