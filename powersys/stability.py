@@ -9,7 +9,9 @@
   lead-lag's 12 s washout) still decays would otherwise be measured against its own last sample.
 * :func:`critical_clearing_time` — the longest duration of a three-phase fault at bus m, cleared
   without a line trip, after which the machine stays in synchronism (Kundur 1994 §13.1), by a
-  batched bisection over simulated fault durations.
+  batched bisection over simulated fault durations; judged over 10 s after clearing and, from the
+  same runs, over 15 s (:attr:`CCTResult.horizon_converged`: whether the longer horizon moves it),
+  with the loss just above it classed first-swing or multi-swing.
 
 Definitions and sources: ``docs/ga_metrics.md``; the model: ``docs/model.md``.
 """
@@ -21,8 +23,9 @@ import math
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -386,25 +389,55 @@ def post_disturbance_equilibrium(loop: ClosedLoop, disturbance: Disturbance
 # --------------------------------------------------------------------------------------------
 
 
+#: Instability classes of :meth:`CCTResult.instability_kind`, by ``turns_before_loss``.
+FIRST_SWING, MULTI_SWING = "first-swing", "multi-swing"
+#: :meth:`CCTResult.instability_kind`'s names, by ``min(turns_before_loss, 1) + 1`` (3: at rest).
+_KINDS = ("stable at upper", FIRST_SWING, MULTI_SWING, "unstable at rest")
+
+
 @dataclass(frozen=True)
 class CCTResult:
-    """Critical clearing times; tensors have the loop's batch shape (...).
+    """Critical clearing times at two horizons; tensors have the loop's batch shape (...).
 
     Attributes
     ----------
     cct : Tensor, shape (...)
-        Midpoint of the final bracket [s]; ``+inf`` where the machine survives a fault of
-        ``upper`` (``stable_at_upper``); NaN where it is ``unstable_at_rest``.
+        Midpoint of the final bracket at the horizon ``t_after`` [s]; ``+inf`` where the machine
+        survives a fault of ``upper`` (``stable_at_upper``); NaN where it is
+        ``unstable_at_rest``.
     stable_at_upper : Tensor of bool, shape (...)
     unstable_at_rest : Tensor of bool, shape (...)
         The loop has no critical clearing time: its equilibrium is small-signal unstable (an
-        eigenvalue with a positive real part) or it loses synchronism after a zero-length fault.
+        eigenvalue with a positive real part) or it loses synchronism within ``t_longer`` after
+        a zero-length fault.
     bracket : Tensor, shape (..., 2)
-        ``(longest duration found stable, shortest found unstable)`` [s]; ``(upper, inf)``
-        where stable at ``upper``; NaN where ``unstable_at_rest``.
+        ``(longest duration found stable, shortest found unstable)`` at ``t_after`` [s];
+        ``(upper, inf)`` where stable at ``upper``; NaN where ``unstable_at_rest``.
     rounds : int
         Bisection rounds (batched post-fault simulations), the first (the grid over
         ``[0, upper]``) included.
+    t_after, t_longer : float
+        The two post-clearing horizons [s]: ``t_after`` decides :attr:`cct`, ``t_longer =
+        t_after + t_check`` :attr:`cct_longer_horizon`.
+    cct_longer_horizon : Tensor, shape (...)
+        The critical clearing time with loss of synchronism judged over ``t_longer`` (same
+        conventions as :attr:`cct`; ``+inf`` where a fault of ``upper`` is survived for
+        ``t_longer``). A duration unstable within ``t_after`` is unstable within ``t_longer``,
+        so it is at most :attr:`cct` up to the bracket width.
+    bracket_longer_horizon : Tensor, shape (..., 2)
+        The bracket of :attr:`cct_longer_horizon`.
+    horizon_converged : Tensor of bool, shape (...)
+        ``|cct - cct_longer_horizon| <= tol`` (the bracket width), or both ``+inf``: prolonging
+        the horizon by ``t_check`` does not move the CCT. False where ``unstable_at_rest``.
+        Where False, a slower (multi-swing) loss of synchronism sets in after ``t_after``:
+        raise ``t_after``.
+    turns_before_loss : Tensor of int64, shape (...)
+        At the bracket's unstable end (the shortest duration found unstable within
+        ``t_after``): how often δ turned back between clearing and the loss of synchronism,
+        i.e. the sign changes of ``ω - 1`` (samples where ``ω = 1`` exactly take the sign
+        before them); 0 where synchronism was lost during the fault itself. 0 is a first-swing
+        loss, >= 1 a multi-swing one (:meth:`instability_kind`); -1 where no duration up to
+        ``upper`` loses synchronism or the loop is ``unstable_at_rest``.
     """
 
     cct: Tensor
@@ -412,6 +445,29 @@ class CCTResult:
     unstable_at_rest: Tensor
     bracket: Tensor
     rounds: int
+    t_after: float
+    t_longer: float
+    cct_longer_horizon: Tensor
+    bracket_longer_horizon: Tensor
+    horizon_converged: Tensor
+    turns_before_loss: Tensor
+
+    @property
+    def first_swing(self) -> Tensor:
+        """Bool (...): lost before the first backswing at the bracket's unstable end."""
+        return self.turns_before_loss == 0
+
+    @property
+    def multi_swing(self) -> Tensor:
+        """Bool (...): lost after one or more swings at the bracket's unstable end."""
+        return self.turns_before_loss >= 1
+
+    def instability_kind(self) -> np.ndarray | str:
+        """The class of each element by name: an array of str of the batch shape (a str for a
+        0-d batch), :data:`FIRST_SWING` (``"first-swing"``), :data:`MULTI_SWING`
+        (``"multi-swing"``), ``"stable at upper"`` or ``"unstable at rest"``."""
+        code = (self.turns_before_loss.clamp(max=1) + 1).where(~self.unstable_at_rest, 3)
+        return np.array(_KINDS, dtype=object)[code.cpu().numpy()]
 
 
 def _fault_on_trajectory(loop: ClosedLoop, upper: float, dt: float,
@@ -445,14 +501,38 @@ def _clearing_states(loop: ClosedLoop, traj: Tensor, tau: Tensor, dt: float) -> 
     return (x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)).clamp(lo, hi).to(traj.dtype)
 
 
-def _unstable(loop: ClosedLoop, traj: Tensor, t_lost: Tensor, tau: Tensor, dt: float,
-              t_after: float, delta_limit: float) -> Tensor:
-    """Loss of synchronism (m, ...) after clearing the fault at ``tau`` (m, ...)."""
+@dataclass(frozen=True)
+class _PostFault:
+    """Verdicts of the post-fault runs after clearing at ``tau`` (m, ...)."""
+
+    lost: Tensor  #: (m, ...) bool: synchronism lost within t_after
+    lost_longer: Tensor  #: (m, ...) bool: within t_longer
+    turns: Tensor  #: (m, ...) int64: sign changes of ω - 1 before the loss
+
+
+def _turns(t: Tensor, domega: Tensor, t_lost: Tensor) -> Tensor:
+    """Sign changes of ``domega`` (..., n_t) on the samples before ``t_lost`` (...), a zero
+    sample taking the sign of the last non-zero one before it."""
+    s = torch.sign(domega) * (t < t_lost.unsqueeze(-1))  # samples from the loss on: 0
+    pos = torch.arange(s.shape[-1], device=s.device).expand(s.shape)
+    last = torch.where(s != 0, pos, torch.zeros_like(pos)).cummax(-1).values
+    s = s.gather(-1, last)
+    return ((s[..., 1:] * s[..., :-1]) < 0).sum(-1)
+
+
+def _post_fault(loop: ClosedLoop, traj: Tensor, t_lost: Tensor, tau: Tensor, dt: float,
+                n_after: int, n_longer: int, delta_limit: float) -> _PostFault:
+    """One batched run of ``n_longer`` steps after clearing the fault at ``tau`` (m, ...);
+    the verdict at ``t_after`` (``n_after`` steps) comes from the same run."""
     with torch.no_grad():
         x0 = _clearing_states(loop, traj, tau, dt)
-        res = simulate(loop, None, t_end=t_after, dt=dt, x0=x0, delta_limit=delta_limit,
+        res = simulate(loop, None, t_end=n_longer * dt, dt=dt, x0=x0, delta_limit=delta_limit,
                        warn_diverged=False)
-    return res.diverged | (tau >= t_lost)
+    during = tau >= t_lost  # lost before clearing
+    # t_diverged is the end k dt of the step that left the limits
+    lost = (res.t_diverged <= (n_after + 0.5) * dt) | during
+    turns = torch.where(during, 0, _turns(res.t, res.domega, res.t_diverged))
+    return _PostFault(lost=lost, lost_longer=res.diverged | during, turns=turns)
 
 
 def _unstable_at_rest(loop: ClosedLoop) -> Tensor:
@@ -463,11 +543,74 @@ def _unstable_at_rest(loop: ClosedLoop) -> Tensor:
     return torch.linalg.eigvals(A).real.amax(-1) > 1e-6
 
 
+@dataclass(frozen=True)
+class _Bracket:
+    """One horizon's search state, shape (...): ``(lo, hi)`` and the turns before the loss at
+    ``hi``."""
+
+    lo: Tensor
+    hi: Tensor
+    turns: Tensor
+
+    @staticmethod
+    def unbounded(batch: torch.Size, dtype: torch.dtype, device: torch.device) -> _Bracket:
+        inf = torch.full(batch, math.inf, dtype=dtype, device=device)
+        return _Bracket(lo=-inf, hi=inf, turns=torch.full(batch, -1, device=device))
+
+    def refined(self, tau: Tensor, lost: Tensor, turns: Tensor) -> _Bracket:
+        """The bracket after runs at ``tau`` (m, ...) with the verdicts ``lost`` and the
+        ``turns`` (m, ...): ``hi`` the shortest duration found unstable, ``lo`` the longest
+        stable one below it; durations outside ``(lo, hi)`` are not used."""
+        inside = (tau > self.lo) & (tau < self.hi)
+        hi, i_hi = torch.where(inside & lost, tau, math.inf).min(0)
+        new_hi = hi < self.hi
+        hi = torch.where(new_hi, hi, self.hi)
+        lo = torch.where(inside & ~lost & (tau < hi), tau, -math.inf).amax(0)
+        at_hi = turns.gather(0, i_hi.unsqueeze(0)).squeeze(0)
+        return _Bracket(lo=torch.maximum(lo, self.lo), hi=hi,
+                        turns=torch.where(new_hi, at_hi, self.turns))
+
+    def closed_at(self, upper: float, where: Tensor) -> _Bracket:
+        """``(upper, upper)`` where ``where``: no search beyond ``upper``."""
+        up = torch.full_like(self.lo, upper)
+        return replace(self, lo=torch.where(where, up, self.lo), hi=torch.where(where, up,
+                                                                               self.hi))
+
+    def open(self, tol: float, done: Tensor) -> Tensor:
+        """Where the bracket is still wider than ``tol`` (elements not ``done``), (...)."""
+        return ~done & (self.hi - self.lo > tol)
+
+
+def _durations(primary: _Bracket, longer: _Bracket, need: Tensor, need_longer: Tensor,
+               n: int) -> Tensor:
+    """The ``n`` durations (n, ...) of a round: evenly inside the one bracket that needs
+    refining (the longer horizon's where both do and coincide), or ``n // 2`` inside the
+    primary and ``n - n // 2`` inside the longer horizon's where both do and differ."""
+    def inside(b: _Bracket, k: int) -> Tensor:
+        frac = torch.arange(1, k + 1, dtype=b.lo.dtype, device=b.lo.device) / (k + 1)
+        frac = frac.reshape(-1, *([1] * b.lo.ndim))
+        return b.lo + frac * (b.hi - b.lo)
+
+    one = torch.where(need_longer, inside(longer, n), inside(primary, n))
+    split = need & need_longer & ((primary.lo != longer.lo) | (primary.hi != longer.hi))
+    both = torch.cat([inside(primary, n // 2), inside(longer, n - n // 2)], 0)
+    return torch.where(split, both, one)
+
+
+def _whole_steps(value: float, name: str, dt: float, least: int) -> int:
+    steps = value / dt
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < least:
+        raise ValueError(f"{name} must be a whole number (at least {least}) of steps dt, got "
+                         f"{name}={value!r} s and dt={dt!r} s ({name} / dt = {steps:g})")
+    return round(steps)
+
+
 def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float = 1e-3,
-                           n_per_round: int = 8, t_after: float = 3.0, dt: float = 0.005,
-                           delta_limit: float = math.pi,
+                           n_per_round: int = 8, t_after: float = 10.0, t_check: float = 5.0,
+                           dt: float = 0.005, delta_limit: float = math.pi,
                            max_seconds: float | None = 600.0) -> CCTResult:
-    """Critical clearing time of a three-phase fault at bus m, by batched bisection.
+    """Critical clearing time of a three-phase fault at bus m, by batched bisection, with a
+    check of its horizon.
 
     The fault (reactance ``Network.X_fault``) is applied to the closed loop at rest at its
     equilibrium and cleared after ``tau`` without a line trip (the post-fault network is the
@@ -475,18 +618,34 @@ def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float =
     synchronism when, within ``t_after`` seconds after clearing, :func:`simulate` flags the
     element: ``|δ - δ0| > delta_limit`` (default π rad: the rotor has slipped a pole; for the
     classical model any trajectory beyond the unstable equilibrium ``π - δ0`` goes on to do so),
-    ``|ω - 1| > 0.1`` pu, a non-finite state or a failed network solution. The critical clearing
-    time is the boundary between stable and unstable durations (Kundur 1994 §13.1).
+    ``|ω - 1| > 0.1`` pu, a non-finite state or a failed network solution; or when the
+    sustained fault is flagged at or before ``tau``. The critical clearing time is the boundary
+    between stable and unstable durations (Kundur 1994 §13.1).
 
-    One simulation of a sustained fault (``upper`` seconds, step ``dt``) records the fault-on
-    trajectory; the state at clearing after any ``tau`` is its grid state below ``tau``
+    **Horizon.** A first-swing loss shows within about a second of clearing, but a multi-swing
+    one (a growing oscillation, the exciter driven between its ceilings) may take many swings:
+    3 s cut the study's CPSS CCT at 12 m/s short by 4 ms (``docs/ga_metrics.md``). Hence the
+    default ``t_after = 10`` s, and every post-fault run goes on to ``t_longer = t_after +
+    t_check`` (15 s): the same runs decide a second CCT, :attr:`CCTResult.cct_longer_horizon`,
+    with loss of synchronism judged over ``t_longer``, and
+    :attr:`CCTResult.horizon_converged` says where the two agree within ``tol``.
+
+    **Instability class.** At the shortest duration found unstable (the bracket's upper end),
+    :attr:`CCTResult.turns_before_loss` counts how often δ turned back (sign changes of
+    ``ω - 1``) between clearing and the loss: none is a *first-swing* loss (δ - δ0 runs away
+    without a backswing), one or more a *multi-swing* loss.
+
+    **Search.** One simulation of a sustained fault (``upper`` seconds, step ``dt``) records the
+    fault-on trajectory; the state at clearing after any ``tau`` is its grid state below ``tau``
     advanced by one shorter RK4 step, so ``tau`` is not tied to the grid. Round 1 simulates
-    ``n_per_round`` durations evenly spaced on ``[0, upper]`` (0 and ``upper`` included),
-    each later round ``n_per_round`` durations inside the current bracket; each round is ONE
-    batched post-fault :func:`simulate` call for all durations and all operating points
-    (durations on a leading batch axis). The bracket of an element is (the longest duration
-    below its first unstable one, that unstable one), so its width shrinks by
-    ``n_per_round + 1`` per round until it is at most ``tol``.
+    ``n_per_round`` durations evenly spaced on ``[0, upper]`` (0 and ``upper`` included); each
+    later round ``n_per_round`` durations inside the brackets: all inside one horizon's bracket
+    where only that one is wider than ``tol`` or the two coincide (always, where the horizon
+    has converged), half inside each where they differ. Each round is ONE batched post-fault
+    :func:`simulate` call of ``t_longer`` for all durations and all operating points
+    (durations on a leading batch axis). A bracket is (the longest duration below its shortest
+    unstable one, that unstable one), so its width shrinks by ``n_per_round + 1`` per round
+    (``n_per_round // 2 + 1`` while the horizons disagree) until it is at most ``tol``.
 
     Parameters
     ----------
@@ -497,19 +656,25 @@ def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float =
         of ``upper`` is survived the result is ``cct = +inf`` with ``stable_at_upper`` True (a
         bound, not a value: raise ``upper``).
     tol : float
-        Final bracket width [s] (1 ms); at least 16 times the loop dtype's resolution at
-        ``upper`` (``16 eps upper``: 3.6e-15 s in float64, 1.9e-6 s in float32 for 1 s).
+        Final bracket width [s] (1 ms), at both horizons; at least 16 times the loop dtype's
+        resolution at ``upper`` (``16 eps upper``: 3.6e-15 s in float64, 1.9e-6 s in float32
+        for 1 s). Also the tolerance of :attr:`CCTResult.horizon_converged`.
     n_per_round : int
         Durations simulated per round, >= 2.
     t_after : float
-        Horizon after clearing [s]; long enough for the first swing and the backswing.
+        Horizon after clearing that decides :attr:`CCTResult.cct` [s] (10 s; formerly 3 s,
+        which misses multi-swing losses); a whole number (>= 2) of steps ``dt``.
+    t_check : float
+        How much longer the horizon of :attr:`CCTResult.cct_longer_horizon` is [s] (5 s); a
+        whole number (>= 1) of steps ``dt``. Every round simulates ``t_after + t_check``.
     dt : float
         Integration step [s].
     delta_limit : float
         Loss-of-synchronism threshold on ``|δ - δ0|`` [rad], in (0, 2π].
     max_seconds : float or None
-        Wall-clock budget [s] (10 minutes): checked after every round, a search that has run
-        longer stops with ``TimeoutError`` stating the bracket reached. None: no budget.
+        Wall-clock budget [s] (10 minutes): checked after every round from the second on, a
+        search that has run longer stops with ``TimeoutError`` stating the bracket reached.
+        None: no budget.
 
     Returns
     -------
@@ -518,18 +683,19 @@ def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float =
     Raises
     ------
     ValueError
-        ``upper``, ``tol``, ``t_after``, ``dt``, ``delta_limit`` or ``max_seconds`` not finite
-        and positive, ``upper`` above :data:`MAX_CCT_UPPER`, ``n_per_round`` < 2,
-        ``tol >= upper``, ``tol`` below the dtype's resolution (see ``tol``), or ``t_after``
-        not a whole number of steps ``dt``. (A loop that is unstable without a fault is not an
-        error: those elements are flagged ``unstable_at_rest`` with a NaN CCT.)
+        ``upper``, ``tol``, ``t_after``, ``t_check``, ``dt``, ``delta_limit`` or
+        ``max_seconds`` not finite and positive, ``upper`` above :data:`MAX_CCT_UPPER`,
+        ``n_per_round`` < 2, ``tol >= upper``, ``tol`` below the dtype's resolution (see
+        ``tol``), or ``t_after`` or ``t_check`` not a whole number of steps ``dt``. (A loop
+        that is unstable without a fault is not an error: those elements are flagged
+        ``unstable_at_rest`` with a NaN CCT and a ``RuntimeWarning``.)
     TimeoutError
         The search took longer than ``max_seconds``.
     """
-    upper, tol, t_after, dt, delta_limit = (
+    upper, tol, t_after, t_check, dt, delta_limit = (
         real_in_range(v, n, 0.0, None, low_open=True) for n, v in (
-            ("upper", upper), ("tol", tol), ("t_after", t_after), ("dt", dt),
-            ("delta_limit", delta_limit)))
+            ("upper", upper), ("tol", tol), ("t_after", t_after), ("t_check", t_check),
+            ("dt", dt), ("delta_limit", delta_limit)))
     if delta_limit > 2 * math.pi:
         raise ValueError(f"delta_limit must be in (0, 2 pi], got {delta_limit!r}")
     if isinstance(n_per_round, bool) or not isinstance(n_per_round, int) or n_per_round < 2:
@@ -541,10 +707,8 @@ def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float =
         max_seconds = real_in_range(max_seconds, "max_seconds", 0.0, None, low_open=True)
     if tol >= upper:
         raise ValueError(f"tol ({tol}) must be below upper ({upper})")
-    steps = t_after / dt
-    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 2:
-        raise ValueError(f"t_after must be a whole number (at least 2) of steps dt, got "
-                         f"t_after={t_after!r} s and dt={dt!r} s (t_after / dt = {steps:g})")
+    n_after = _whole_steps(t_after, "t_after", dt, 2)
+    n_longer = n_after + _whole_steps(t_check, "t_check", dt, 1)
     if not isinstance(loop, ClosedLoop):
         raise TypeError(f"loop must be a ClosedLoop, got {type(loop).__name__}")
     _check_system_tensors(loop)
@@ -560,62 +724,65 @@ def critical_clearing_time(loop: ClosedLoop, *, upper: float = 1.0, tol: float =
     with torch.no_grad():
         traj, t_lost = _fault_on_trajectory(loop, upper, dt, delta_limit)
     batch, dtype, device = traj.shape[:-2], traj.dtype, traj.device
+
+    def run(tau: Tensor) -> _PostFault:
+        return _post_fault(loop, traj, t_lost, tau, dt, n_after, n_longer, delta_limit)
+
     # round 1: a grid on [0, upper]
     frac = torch.linspace(0.0, 1.0, n_per_round, dtype=dtype, device=device)
     tau = (upper * frac).reshape(-1, *([1] * len(batch))).expand(n_per_round, *batch)
-    bad = _unstable(loop, traj, t_lost, tau, dt, t_after, delta_limit)
-    at_rest = at_rest.expand(batch) | bad[0]
+    runs = run(tau)
+    at_rest = at_rest.expand(batch) | runs.lost_longer[0]
     # an element without a CCT takes no part in the search (as if stable at upper) and is NaN
-    bad = bad & ~at_rest
-    stable_at_upper = ~bad.any(0)
-    lo, hi = _bracket(tau, bad, upper)
+    primary = _Bracket.unbounded(batch, dtype, device).refined(tau, runs.lost & ~at_rest,
+                                                               runs.turns)
+    longer = _Bracket.unbounded(batch, dtype, device).refined(tau, runs.lost_longer & ~at_rest,
+                                                              runs.turns)
+    stable_at_upper, stable_longer = torch.isinf(primary.hi), torch.isinf(longer.hi)
+    primary = primary.closed_at(upper, stable_at_upper)
+    longer = longer.closed_at(upper, stable_longer)
     rounds = 1
-    while bool(((hi - lo) > tol)[~stable_at_upper].any()):
-        frac = torch.arange(1, n_per_round + 1, dtype=dtype, device=device) / (n_per_round + 1)
-        frac = frac.reshape(-1, *([1] * len(batch)))
-        tau = lo + frac * (hi - lo)
-        bad = _unstable(loop, traj, t_lost, tau, dt, t_after, delta_limit)
-        bad = torch.cat([bad, torch.ones_like(bad[:1])], 0)  # hi is known unstable
-        tau = torch.cat([tau, hi.unsqueeze(0)], 0)
-        new_lo, new_hi = _bracket(tau, bad, upper, lo)
-        lo = torch.where(stable_at_upper, lo, new_lo)
-        hi = torch.where(stable_at_upper, hi, new_hi)
+    while True:
+        need, need_longer = primary.open(tol, stable_at_upper), longer.open(tol, stable_longer)
+        if not bool((need | need_longer).any()):
+            break
+        tau = _durations(primary, longer, need, need_longer, n_per_round)
+        runs = run(tau)
+        primary = primary.refined(tau, runs.lost, runs.turns)
+        longer = longer.refined(tau, runs.lost_longer, runs.turns)
         rounds += 1
         elapsed = time.monotonic() - start
         if max_seconds is not None and elapsed > max_seconds:
-            width = float((hi - lo)[~stable_at_upper].max())
+            width = max(float(torch.where(done, 0.0, b.hi - b.lo).max())
+                        for b, done in ((primary, stable_at_upper), (longer, stable_longer)))
             raise TimeoutError(
                 f"critical_clearing_time ran {elapsed:.0f} s, beyond max_seconds={max_seconds:g}, "
                 f"after {rounds} rounds with brackets up to {width:.3g} s wide (tol={tol:g}); "
                 "raise max_seconds, coarsen tol or shrink the batch")
-    inf = torch.full_like(lo, math.inf)
-    hi = torch.where(stable_at_upper, inf, hi)
-    lo = torch.where(stable_at_upper, torch.full_like(lo, upper), lo)
-    cct = torch.where(stable_at_upper, inf, 0.5 * (lo + hi))
-    nan = torch.full_like(lo, math.nan)
-    cct = torch.where(at_rest, nan, cct)
-    bracket = torch.where(at_rest.unsqueeze(-1), nan.unsqueeze(-1), torch.stack([lo, hi], -1))
+    nan = torch.full_like(primary.lo, math.nan)
+
+    def final(b: _Bracket, stable: Tensor) -> tuple[Tensor, Tensor]:
+        hi = torch.where(stable, math.inf, b.hi)
+        cct = torch.where(stable, math.inf, 0.5 * (b.lo + b.hi)).where(~at_rest, nan)
+        return cct, torch.stack([b.lo, hi], -1).where(~at_rest.unsqueeze(-1), nan.unsqueeze(-1))
+
+    cct, bracket = final(primary, stable_at_upper)
+    cct_longer, bracket_longer = final(longer, stable_longer)
+    converged = ((cct - cct_longer).abs() <= tol) | (torch.isinf(cct) & torch.isinf(cct_longer))
+    turns = torch.where(stable_at_upper | at_rest, -1, primary.turns)
     if bool(at_rest.any()):
         warnings.warn(f"critical_clearing_time: {int(at_rest.sum())} of {at_rest.numel()} "
                       "systems are unstable without a fault (no CCT; NaN, see "
                       "unstable_at_rest)", RuntimeWarning, stacklevel=2)
+    n_moved = int((~converged & ~at_rest).sum())
+    if n_moved:
+        logger.warning("critical_clearing_time: %d of %d CCTs move by more than tol = %g s "
+                       "from t_after = %g s to %g s (horizon_converged False): raise t_after",
+                       n_moved, cct.numel(), tol, t_after, t_after + t_check)
     logger.debug("critical_clearing_time: %d rounds for %d operating points", rounds,
                  cct.numel())
     return CCTResult(cct=cct, stable_at_upper=stable_at_upper & ~at_rest,
-                     unstable_at_rest=at_rest, bracket=bracket, rounds=rounds)
-
-
-def _bracket(tau: Tensor, bad: Tensor, upper: float,
-             below: Tensor | None = None) -> tuple[Tensor, Tensor]:
-    """(last stable before the first unstable, first unstable) over the leading axis (m, ...);
-    ``below`` is the bracket's known stable end (the first round: ``tau[0] = 0``)."""
-    m = tau.shape[0]
-    pos = torch.arange(m, device=tau.device).reshape(-1, *([1] * (tau.ndim - 1)))
-    first = torch.where(bad, pos, m).amin(0)  # m where none is unstable
-    j = first.clamp(max=m - 1)
-    hi = tau.gather(0, j.unsqueeze(0)).squeeze(0)
-    prev = (first - 1).clamp(min=0)
-    lo_grid = tau.gather(0, prev.unsqueeze(0)).squeeze(0)
-    lo = lo_grid if below is None else torch.where(first > 0, lo_grid, below)
-    hi = torch.where(first < m, hi, torch.full_like(hi, upper))
-    return lo, hi
+                     unstable_at_rest=at_rest, bracket=bracket, rounds=rounds,
+                     t_after=t_after, t_longer=t_after + t_check, cct_longer_horizon=cct_longer,
+                     bracket_longer_horizon=bracket_longer, horizon_converged=converged,
+                     turns_before_loss=turns)
