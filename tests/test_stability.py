@@ -25,6 +25,7 @@ import torch
 from scipy.optimize import brentq
 
 from powersys import (
+    CPSS,
     ClosedLoop,
     Disturbance,
     Exciter,
@@ -37,7 +38,12 @@ from powersys import (
     simulate,
 )
 from powersys.linear import jacobian
-from powersys.stability import critical_clearing_time, post_disturbance_equilibrium
+from powersys.stability import (
+    FIRST_SWING,
+    MULTI_SWING,
+    critical_clearing_time,
+    post_disturbance_equilibrium,
+)
 
 WINDS = (8.0, 12.0, 18.0)
 
@@ -278,6 +284,15 @@ def test_cct_of_a_classical_machine_matches_the_equal_area_criterion():
     # the bracket holds the exact value up to the integration error (RK4, dt = 5 ms)
     assert bool(((lo <= exact + 1e-5) & (exact <= hi + 1e-5)).all()), (res.bracket, exact)
     assert float((res.cct - exact).abs().max()) <= 1e-3
+    # the default horizon, 10 s, and its check at 15 s from the same runs: a classical machine
+    # that survives the first swing never loses synchronism (no damping, no exciter), so both
+    # horizons give the same bracket, and the loss just above the CCT is a first-swing one
+    assert (res.t_after, res.t_longer) == (10.0, 15.0)
+    assert torch.equal(res.bracket_longer_horizon, res.bracket)
+    assert torch.equal(res.cct_longer_horizon, res.cct)
+    assert res.horizon_converged.tolist() == [True] * 3
+    assert res.turns_before_loss.tolist() == [0] * 3 and bool(res.first_swing.all())
+    assert not bool(res.multi_swing.any()) and res.instability_kind().tolist() == [FIRST_SWING] * 3
 
 
 def test_cct_bracket_agrees_with_plain_simulations_of_the_fault():
@@ -289,22 +304,31 @@ def test_cct_bracket_agrees_with_plain_simulations_of_the_fault():
     assert res.rounds == 1
     lo, hi = (float(v) for v in res.bracket)
     assert (round(lo, 12), round(hi, 12)) == (0.1, 0.15)  # exact CCT 0.1402 s
+    assert torch.equal(res.bracket_longer_horizon, res.bracket)
     dists = [Disturbance(fault_time=1.0, fault_duration=tau) for tau in (lo, hi)]
-    r = simulate(loop, dists, t_end=4.5, dt=0.005, warn_diverged=False)
+    # clearing at 1.1 or 1.15 s, then the horizon and its check (10 + 5 s)
+    r = simulate(loop, dists, t_end=16.5, dt=0.005, warn_diverged=False)
     assert r.diverged.tolist() == [False, True]
+    # lost on the first swing: δ rises without a turn from the fault to the loss
+    t_lost = float(r.t_diverged[1])
+    assert t_lost - 1.15 < 1.0
+    rising = r["delta"][1][(r.t >= 1.0) & (r.t < t_lost)]
+    assert bool((rising.diff() > 0).all()) and res.instability_kind() == FIRST_SWING
 
 
 def test_cct_with_farm_and_controller_is_batched_over_wind_speeds():
     op = operating_point(StudyCase(), P=0.9, Vt=1.0,
                          wind_speed=torch.tensor(WINDS, dtype=torch.float64))
     res = critical_clearing_time(ClosedLoop(op, tcsc=study_tcsc()), tol=0.05, t_after=1.5,
-                                 dt=0.01)
+                                 t_check=0.5, dt=0.01)
     assert res.cct.shape == (3,) and bool(torch.isfinite(res.cct).all())
     assert res.rounds == 2 and bool(((res.bracket[:, 1] - res.bracket[:, 0]) <= 0.05).all())
     single = critical_clearing_time(
         ClosedLoop(operating_point(StudyCase(), P=0.9, Vt=1.0, wind_speed=12.0),
-                   tcsc=study_tcsc()), tol=0.05, t_after=1.5, dt=0.01)
+                   tcsc=study_tcsc()), tol=0.05, t_after=1.5, t_check=0.5, dt=0.01)
     torch.testing.assert_close(single.bracket, res.bracket[1])
+    torch.testing.assert_close(single.bracket_longer_horizon, res.bracket_longer_horizon[1])
+    assert int(single.turns_before_loss) == int(res.turns_before_loss[1])
 
 
 def test_cct_stable_at_upper_is_inf_with_the_flag():
@@ -316,6 +340,11 @@ def test_cct_stable_at_upper_is_inf_with_the_flag():
     assert res.stable_at_upper.tolist() == [True, False]
     assert math.isinf(float(res.cct[0])) and res.bracket[0].tolist() == [upper, math.inf]
     assert abs(float(res.cct[1]) - float(exact[1])) <= 1e-2
+    # both horizons agree: +inf beside +inf counts as converged
+    assert torch.equal(res.cct_longer_horizon, res.cct)
+    assert res.horizon_converged.tolist() == [True, True]
+    assert res.turns_before_loss.tolist() == [-1, 0]
+    assert res.instability_kind().tolist() == ["stable at upper", FIRST_SWING]
 
 
 def test_cct_of_a_loop_unstable_at_rest_is_flagged_per_element():
@@ -331,11 +360,141 @@ def test_cct_of_a_loop_unstable_at_rest_is_flagged_per_element():
         res = critical_clearing_time(loop, tol=1e-2)
     assert res.unstable_at_rest.tolist() == [False, True]
     assert math.isnan(float(res.cct[1])) and not bool(res.stable_at_upper[1])
+    assert math.isnan(float(res.cct_longer_horizon[1]))
+    assert bool(res.bracket_longer_horizon[1].isnan().all())
+    assert res.horizon_converged.tolist() == [True, False]
+    assert int(res.turns_before_loss[1]) == -1 and res.instability_kind()[1] == "unstable at rest"
     op1 = operating_point(StudyCase().without_wind(), P=0.9, Vt=1.0)
     alone = critical_clearing_time(ClosedLoop(op1, tcsc=LeadLag(K=70.0, T1=0.12, T3=0.09)),
                                    tol=1e-2)
     assert float(res.cct[0]) == pytest.approx(float(alone.cct), abs=1e-2)
     assert not bool(alone.unstable_at_rest)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_cct_batch_shape_and_dtype(dtype):
+    """A (2, 2) batch of classical machines in float64 and float32 (short horizons: a classical
+    machine that survives the first swing stays in synchronism): every field has the batch
+    shape (the brackets (2, 2, 2)) and the loop's dtype, and the CCTs match the equal-area
+    criterion as in float64 at the default horizon."""
+    P = torch.tensor([[0.5, 0.7], [0.9, 0.6]], dtype=torch.float64)
+    op = operating_point(CLASSICAL, P=P, Vt=1.0)
+    exact = equal_area_cct(op, CLASSICAL)
+    res = critical_clearing_time(ClosedLoop(op).to(dtype), t_after=1.5, t_check=1.5)
+    assert (res.t_after, res.t_longer) == (1.5, 3.0)
+    for v in (res.cct, res.cct_longer_horizon):
+        assert v.shape == (2, 2) and v.dtype == dtype
+    for v in (res.bracket, res.bracket_longer_horizon):
+        assert v.shape == (2, 2, 2) and v.dtype == dtype
+    for v in (res.stable_at_upper, res.unstable_at_rest, res.horizon_converged):
+        assert v.shape == (2, 2) and v.dtype == torch.bool
+    assert res.turns_before_loss.shape == (2, 2) and res.turns_before_loss.dtype == torch.int64
+    lo, hi = res.bracket.double().unbind(-1)
+    assert bool(((hi - lo) <= 1e-3).all()) and res.rounds == 4
+    assert bool(((lo <= exact + 1e-5) & (exact <= hi + 1e-5)).all()), (res.bracket, exact)
+    assert bool(res.horizon_converged.all()) and bool(res.first_swing.all())
+    assert res.instability_kind().tolist() == [[FIRST_SWING] * 2] * 2
+
+
+#: The study machine without a stabiliser and without the farm at P = 0.5 pu: small-signal
+#: stable (slowest eigenvalue real part -0.23 1/s) but, through its high-gain exciter (K_A =
+#: 200, E_fd between its +-6 pu ceilings), negatively damped at large swings (Kundur 1994
+#: ch. 12): past a clearing time the oscillation grows over several swings until a pole slips.
+def unstabilised_machine() -> ClosedLoop:
+    return ClosedLoop(operating_point(StudyCase().without_wind(), P=0.5, Vt=1.0))
+
+
+def _extrema(delta: torch.Tensor) -> int:
+    """Strict local extrema of a sampled angle trace (1-D)."""
+    d = delta.diff()
+    return int((d[1:] * d[:-1] < 0).sum())
+
+
+def test_multi_swing_loss_against_plain_simulations_of_the_fault():
+    """upper = 0.35 s and 8 durations put the single round on multiples of 50 ms (tol 60 ms),
+    so the brackets are exact grid durations for the ordinary fault Disturbance (onset 1 s,
+    the same dt): the reference is four plain simulations of 16.5 s. They show the machine
+    losing synchronism 0.32 s (first swing), about 5 s and about 14 s after clearing a fault of
+    0.3, 0.25 and 0.2 s, and staying in synchronism after 0.15 s. So the CCT is in (0.25, 0.3)
+    with a 3-s horizon, in (0.2, 0.25) with 10 s, in (0.15, 0.2) with 15 s; the loss at 0.25 s
+    comes after several turns of δ (multi-swing), the one at 0.3 s before any (first-swing)."""
+    loop = unstabilised_machine()
+    kw = {"upper": 0.35, "tol": 0.06, "dt": 0.01}
+    short = critical_clearing_time(loop, t_after=3.0, t_check=7.0, **kw)
+    long = critical_clearing_time(loop, **kw)  # the default horizons, 10 and 15 s
+    assert short.rounds == long.rounds == 1
+
+    def grid(b):
+        return [round(float(v), 12) for v in b]
+
+    assert grid(short.bracket) == [0.25, 0.3] and grid(short.bracket_longer_horizon) == [0.2, 0.25]
+    assert grid(long.bracket) == [0.2, 0.25] and grid(long.bracket_longer_horizon) == [0.15, 0.2]
+    # the 10-s horizon from the runs of 10 s and from the runs of 15 s: the same verdicts
+    torch.testing.assert_close(short.bracket_longer_horizon, long.bracket, rtol=0, atol=1e-15)
+    assert float(short.cct) > float(long.cct) > float(long.cct_longer_horizon)
+    assert short.instability_kind() == FIRST_SWING and long.instability_kind() == MULTI_SWING
+    taus = (0.15, 0.2, 0.25, 0.3)
+    ref = simulate(loop, [Disturbance(fault_time=1.0, fault_duration=tau) for tau in taus],
+                   t_end=16.5, dt=0.01, warn_diverged=False)
+    after = [float(t) - 1.0 - tau for t, tau in zip(ref.t_diverged, taus, strict=True)]
+    assert math.isinf(after[0]) and 10.0 < after[1] <= 15.0 and 3.0 < after[2] <= 10.0
+    assert after[3] <= 1.0
+    turns = []
+    for i, tau in enumerate(taus[2:], start=2):
+        window = (ref.t >= 1.0 + tau) & (ref.t < ref.t_diverged[i])
+        turns.append(_extrema(ref["delta"][i][window]))
+    assert turns[0] >= 2 and turns[1] == 0, turns  # several swings at 0.25 s; none at 0.3 s
+    assert int(long.turns_before_loss) == turns[0] and int(short.turns_before_loss) == 0
+
+
+def test_multi_swing_cct_falls_with_the_horizon_and_is_flagged_not_converged():
+    """The same machine to 5 ms: the CCT judged over 3 s is longer than over 10 s, and that one
+    longer than over 15 s by more than tol, so the default horizon is flagged not converged;
+    the loss just above each CCT is multi-swing (that above the 3-s CCT included)."""
+    loop = unstabilised_machine()
+    kw = {"tol": 5e-3, "dt": 0.01}
+    short = critical_clearing_time(loop, t_after=3.0, t_check=7.0, **kw)
+    long = critical_clearing_time(loop, **kw)
+    for r in (short, long):
+        assert bool((r.bracket[..., 1] - r.bracket[..., 0] <= 5e-3).all())
+        assert bool((r.bracket_longer_horizon[..., 1] - r.bracket_longer_horizon[..., 0]
+                     <= 5e-3).all())
+        assert not bool(r.horizon_converged) and bool(r.multi_swing)
+    # the 10-s CCT of both calls (primary of one, check of the other) within one bracket
+    assert abs(float(short.cct_longer_horizon) - float(long.cct)) <= 5e-3
+    assert float(short.cct) - float(long.cct) > 0.02  # measured 0.264 s and 0.223 s
+    assert float(long.cct) - float(long.cct_longer_horizon) > 0.01  # 15 s: 0.198 s
+
+
+#: The study's GA-tuned CPSS (results/controllers.json, rounded) at 12 m/s, P = 0.9 pu.
+def study_cpss_loop(wind_speed: float = 12.0) -> ClosedLoop:
+    pss = CPSS(K=10.99, Tw=12.0, T1=0.154, T2=0.1, T3=0.170, T4=0.1, limits=(-0.1, 0.1))
+    return ClosedLoop(operating_point(StudyCase(), P=0.9, Vt=1.0, wind_speed=wind_speed),
+                      pss=pss)
+
+
+def test_the_study_cpss_cct_is_cut_short_by_a_3_s_horizon():
+    """The referee's case: with 3 s after clearing the CCT of the CPSS at 12 m/s is about 4 ms
+    longer than with 10 s (dt = 10 ms here: 0.1395 and 0.1353 s); the loss above the 3-s CCT
+    comes after several swings, and the check at 10 s flags the 3-s value."""
+    res = critical_clearing_time(study_cpss_loop(), t_after=3.0, t_check=7.0, dt=0.01)
+    assert not bool(res.horizon_converged) and bool(res.multi_swing)
+    assert int(res.turns_before_loss) >= 2
+    assert float(res.cct) - float(res.cct_longer_horizon) > 3e-3
+
+
+@pytest.mark.slow
+def test_the_study_cpss_cct_converges_by_a_10_s_horizon():
+    """The study's settings (dt = 5 ms, tol = 1 ms): CCT at 3, 8, 10 and 15 s after clearing
+    from two calls (3 + 5 s and the default 10 + 5 s); measured 0.1396, 0.1353, 0.1353,
+    0.1353 s. The 10-s value is converged (the 15-s one agrees) and below the 3-s one."""
+    loop = study_cpss_loop()
+    short = critical_clearing_time(loop, t_after=3.0, t_check=5.0)
+    long = critical_clearing_time(loop)
+    assert not bool(short.horizon_converged) and bool(long.horizon_converged)
+    assert abs(float(short.cct_longer_horizon) - float(long.cct)) <= 1e-3  # 8 s and 10 s
+    assert float(short.cct) - float(long.cct) > 3e-3
+    assert long.instability_kind() == MULTI_SWING
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -344,6 +503,9 @@ def test_cct_of_a_loop_unstable_at_rest_is_flagged_per_element():
     ({"dt": 0.0}, "dt"), ({"t_after": -1.0}, "t_after"), ({"n_per_round": 1}, "n_per_round"),
     ({"delta_limit": 7.0}, "delta_limit"), ({"upper": "a"}, "upper"),
     ({"t_after": 1.0025, "dt": 0.005}, "t_after"), ({"t_after": 0.005}, "t_after"),
+    ({"t_check": 0.0}, "t_check"), ({"t_check": -5.0}, "t_check"),
+    ({"t_check": math.inf}, "t_check"), ({"t_check": math.nan}, "t_check"),
+    ({"t_check": 0.0025, "dt": 0.005}, "t_check"), ({"t_check": "a"}, "t_check"),
 ])
 def test_cct_bad_input(kw, match):
     loop = ClosedLoop(operating_point(CLASSICAL, P=0.9, Vt=1.0))
