@@ -22,6 +22,13 @@ frozen). The circuit is written with the rotor admittance so that ``s = 0`` is r
 rotor speed in ``T_m = P_aero / ω_r`` is bounded to [0.5, 1.5] pu (a guard for diverging runs,
 inactive for any sane slip; a slip beyond ``SCIGFarm.slip_limit`` is flagged by the simulator).
 
+Loss of stability of the farm: at high wind (or in a deep voltage dip, since the pull-out torque
+falls with ``V_m²``) the aerodynamic torque can exceed the pull-out torque (:func:`pullout`);
+the slip then passes the pull-out slip ``-s_max``, the machine overspeeds and draws more and more
+reactive power, and the bus voltage collapses. The simulator reports which state left its limit
+first (``SimulationResult.first_violation``), and :class:`SCIGTrip` is the optional protection
+that disconnects the farm instead (``simulate(..., farm_trip=SCIGTrip())``).
+
 References
 ----------
 P. Kundur, *Power System Stability and Control*, McGraw-Hill 1994, §3.1 (induction-machine
@@ -36,12 +43,13 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 from torch import Tensor
 
-from powersys.params import SCIGFarm
+from powersys.params import SCIGFarm, real_in_range
 from powersys.wind import CP_MODELS, SpeedTerms, _as_tensors, cp_optimum
 
 __all__ = [
@@ -57,6 +65,7 @@ __all__ = [
     "admittance",
     "rates",
     "equilibrium",
+    "SCIGTrip",
 ]
 
 logger = logging.getLogger(__name__)
@@ -247,6 +256,79 @@ def rates(farm: SCIGFarm, s: Sequence[Tensor], V2: Tensor, terms: SpeedTerms
         return out, p_e, q_e
     on = terms.on
     return [r * on for r in out], p_e * on, q_e * on
+
+
+@dataclass(frozen=True)
+class SCIGTrip:
+    """Undervoltage and overspeed protection of the SCIG farm (``simulate(..., farm_trip=)``).
+
+    The farm trips (is disconnected: no admittance, no capacitor, ``P_farm = Q_farm = 0``, its
+    states frozen) once the bus-m voltage has stayed below a stage's threshold for that stage's
+    delay, or the rotor has run faster than ``1 + overspeed_slip`` pu for ``overspeed_delay``;
+    the trip is latched. Off unless passed to :func:`powersys.simulate`.
+
+    Attributes
+    ----------
+    undervoltage : tuple of (float, float)
+        Stages ``(V_threshold [pu], delay [s])``; the default is the interconnection default
+        of IEEE Std 1547-2003, Table 1 (the clearing times a distributed resource must meet:
+        ``V < 0.88`` pu within 2 s, ``V < 0.5`` pu within 0.16 s), taken here as a
+        representative setting of a farm without fault-ride-through capability (a
+        transmission grid code with fault ride-through, e.g. E.ON Netz 2006, requires riding
+        through a dip to 0 pu for 150 ms instead: pass other stages to study such a farm).
+        Thresholds in (0, 1.5), delays finite and >= 0; may be empty.
+    overspeed_slip : float or None
+        Trip when the slip is below ``-overspeed_slip`` (rotor speed above ``1 +
+        overspeed_slip`` pu); None: no overspeed stage. IEC 61400-1 requires a protection
+        system that keeps the rotor within its design speed and leaves the limit to the
+        design; the default 0.1 (10 % overspeed) is our choice: above the pull-out slip of the
+        default farm (0.046, :func:`pullout`) and below its ``slip_limit`` (0.3), so only a
+        machine past pull-out trips, before the simulator flags it as run away. In (0, 1).
+    overspeed_delay : float
+        Delay of the overspeed stage [s], finite and >= 0.
+
+    Notes
+    -----
+    The simulator evaluates the stages once per step, on the step's first-stage bus voltage
+    and its starting slip; a condition that has held for ``m`` consecutive steps with ``m dt >=
+    delay`` (at least one step) trips the farm from the next step on (so the trip time has the
+    resolution ``dt``).
+
+    Raises
+    ------
+    ValueError
+        A threshold or delay out of range, naming the field; no stage at all.
+    """
+
+    undervoltage: tuple[tuple[float, float], ...] = ((0.88, 2.0), (0.5, 0.16))
+    overspeed_slip: float | None = 0.1
+    overspeed_delay: float = 0.0
+
+    def __post_init__(self) -> None:
+        try:
+            stages = [tuple(stage) for stage in self.undervoltage]
+        except TypeError:
+            raise ValueError("SCIGTrip.undervoltage must be a sequence of (V_threshold, delay) "
+                             f"pairs, got {self.undervoltage!r:.80}") from None
+        checked = []
+        for i, stage in enumerate(stages):
+            if len(stage) != 2:
+                raise ValueError(f"SCIGTrip.undervoltage[{i}] must be a pair (V_threshold, "
+                                 f"delay), got {stage!r:.80}")
+            checked.append((
+                real_in_range(stage[0], f"SCIGTrip.undervoltage[{i}] threshold", 0.0, 1.5,
+                              low_open=True, high_open=True),
+                real_in_range(stage[1], f"SCIGTrip.undervoltage[{i}] delay", 0.0, None)))
+        object.__setattr__(self, "undervoltage", tuple(checked))
+        if self.overspeed_slip is not None:
+            object.__setattr__(self, "overspeed_slip", real_in_range(
+                self.overspeed_slip, "SCIGTrip.overspeed_slip", 0.0, 1.0, low_open=True,
+                high_open=True))
+        object.__setattr__(self, "overspeed_delay", real_in_range(
+            self.overspeed_delay, "SCIGTrip.overspeed_delay", 0.0, None))
+        if not checked and self.overspeed_slip is None:
+            raise ValueError("SCIGTrip needs a stage: give undervoltage stages or an "
+                             "overspeed_slip")
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,9 +8,12 @@ method keeps its fourth order between switching instants. Smooth disturbances (w
 time series) are sampled at the stage times.
 
 Loss of synchronism or divergence (non-finite states, ``|δ - δ0| > delta_limit``,
-``|ω - 1| > omega_limit``, a network solution that did not converge) is flagged per batch
-element; a flagged element is frozen at its last good state so it can never poison the others
-with NaN, and the caller decides what to do with it.
+``|ω - 1| > omega_limit``, an SCIG farm's ``|slip| > SCIGFarm.slip_limit``, a network solution
+that did not converge) is flagged per batch element, with the time and the first cause
+(``SimulationResult.first_violation``); a flagged element is frozen at its last good state so it
+can never poison the others with NaN, and the caller decides what to do with it. An SCIG farm
+can be given its undervoltage / overspeed protection (``farm_trip``, :class:`SCIGTrip`), a
+per-element latched state of the loop: no Python branch on the data.
 """
 
 from __future__ import annotations
@@ -27,10 +30,12 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .params import finite_real
+from .params import SCIGFarm, finite_real
 from .plant import ClosedLoop
+from .scig import SCIGTrip
 
-__all__ = ["Disturbance", "SimulationResult", "simulate", "standard_disturbances"]
+__all__ = ["Disturbance", "FARM_TRIP_CAUSES", "NETWORK_VIOLATION", "SimulationResult", "simulate",
+           "standard_disturbances"]
 
 logger = logging.getLogger(__name__)
 
@@ -57,6 +62,10 @@ _COMPILED_CHUNK = 2
 #: evaluation runs take ~0.01 GiB) and below a laptop's memory, so only a horizon or a batch
 #: that is wrong by orders of magnitude trips it.
 DEFAULT_MAX_MEMORY_GB = 4.0
+#: ``SimulationResult.farm_trip`` codes: 0 no trip, 1 undervoltage, 2 overspeed.
+FARM_TRIP_CAUSES: tuple[str, str, str] = ("", "undervoltage", "overspeed")
+#: :meth:`SimulationResult.violation_names`' name of a network solution that did not converge.
+NETWORK_VIOLATION = "network"
 
 
 @dataclass(frozen=True)
@@ -284,6 +293,20 @@ class SimulationResult:
         Where the wind speed (operating point plus disturbance) left the farm's
         ``[v_cut_in, v_cut_out]`` at some time, so that the farm switched off (a warning is
         logged); None without a farm.
+    first_violation : Tensor of int64, shape (...), or None
+        What raised the flag: the index (into ``state_names``) of the state that left its
+        limit or became non-finite (``delta``, ``omega``, ``wind.slip``, ...),
+        ``len(state_names)`` for a network solution that did not converge while every state
+        was within its limit, -1 where nothing was flagged; :meth:`violation_names` gives the
+        names. Of several states beyond their limits in the same step, the one furthest
+        beyond relative to its limit (a non-finite one: infinitely far). Set by
+        :func:`simulate`.
+    t_farm_trip : Tensor, shape (...), or None
+        When the SCIG farm's protection tripped it (``inf`` where it did not); None unless
+        ``simulate`` had a ``farm_trip``.
+    farm_trip : Tensor of int64, shape (...), or None
+        Why: an index into :data:`FARM_TRIP_CAUSES` (0 none, 1 undervoltage, 2 overspeed);
+        :meth:`farm_trip_names`. None unless ``simulate`` had a ``farm_trip``.
     """
 
     t: Tensor
@@ -300,6 +323,38 @@ class SimulationResult:
     P_farm: Tensor | None = None
     Q_farm: Tensor | None = None
     wind_out_of_range: Tensor | None = None
+    first_violation: Tensor | None = None
+    t_farm_trip: Tensor | None = None
+    farm_trip: Tensor | None = None
+
+    def violation_names(self) -> np.ndarray | str:
+        """``first_violation`` by name: an array of str of the batch shape (a str for a 0-d
+        batch) holding a state name, ``"network"`` (:data:`NETWORK_VIOLATION`) or ``""`` where
+        nothing was flagged.
+
+        Raises
+        ------
+        ValueError
+            The result has no ``first_violation`` (it was not made by :func:`simulate`).
+        """
+        if self.first_violation is None:
+            raise ValueError("this SimulationResult has no first_violation")
+        names = np.array([*self.state_names, NETWORK_VIOLATION, ""], dtype=object)
+        return names[self.first_violation.cpu().numpy()]
+
+    def farm_trip_names(self) -> np.ndarray | str:
+        """``farm_trip`` by name (:data:`FARM_TRIP_CAUSES`): an array of str of the batch shape
+        (a str for a 0-d batch), ``""`` where the farm did not trip.
+
+        Raises
+        ------
+        ValueError
+            The run had no ``farm_trip``.
+        """
+        if self.farm_trip is None:
+            raise ValueError("this SimulationResult has no farm trip (simulate without "
+                             "farm_trip)")
+        return np.array(FARM_TRIP_CAUSES, dtype=object)[self.farm_trip.cpu().numpy()]
 
     def __getitem__(self, name: str) -> Tensor:
         """Trace (..., n_t) of a state by name, or of ``Pe``/``Vt``/``Vm``/``u_pss``/``u_tcsc``."""
@@ -330,7 +385,8 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
              t_end: float = 10.0, dt: float = 0.005, *, x0: Tensor | None = None,
              record_every: int = 1, delta_limit: float = math.pi, omega_limit: float = 0.1,
              compile: bool = False, warn_diverged: bool = True,
-             max_memory_gb: float | None = DEFAULT_MAX_MEMORY_GB) -> SimulationResult:
+             max_memory_gb: float | None = DEFAULT_MAX_MEMORY_GB,
+             farm_trip: SCIGTrip | None = None) -> SimulationResult:
     """Integrate the closed loop with classical RK4 from ``x0`` (default: its equilibrium).
 
     Parameters
@@ -340,6 +396,9 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     disturbance : Disturbance or sequence of S Disturbances, optional
         With a sequence, signals get a trailing batch axis of length S that must broadcast with
         the system's batch shape (e.g. operating points shaped ``(n_op, 1)`` give ``(n_op, S)``).
+        S disturbances with different ``wind_series`` (e.g. the turbulence of S seeds,
+        :meth:`powersys.turbulence.Turbulence.disturbances`) are one vectorised run: element
+        ``[..., i]`` equals the run of disturbance ``i`` alone.
         Every part that acts (see ``Disturbance.onset``) must start before the end of the run:
         ``pm_time`` (with a non-zero ``pm_step`` or ``pm_step_frac``) and ``fault_time`` before
         the last step's midpoint ``t_end - dt/2``, where these piecewise-constant parts are
@@ -388,6 +447,13 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         per-record list and the stacked result coexist) plus the per-step disturbance schedules
         (``n_steps`` x (batch of P_m + a few disturbance rows) x itemsize). The check runs before
         anything of size ``n_steps`` is allocated. ``None`` turns it off.
+    farm_trip : SCIGTrip, optional
+        The SCIG farm's undervoltage / overspeed protection (:class:`powersys.scig.SCIGTrip`);
+        off by default (no trip, the results unchanged to the bit). When a stage trips, the
+        farm is disconnected from the next step on (its admittance and capacitor removed,
+        ``P_farm = Q_farm = 0``, its states frozen: the farm model's own switch-off, reached by
+        presenting the tripped farm with zero wind speed); ``t_farm_trip`` and ``farm_trip``
+        of the result record when and why. Needs a case with an :class:`SCIGFarm`.
 
     Returns
     -------
@@ -401,7 +467,8 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         ``dt``, ``delta_limit``, ``omega_limit`` or ``max_memory_gb`` not a real number (a
         ``bool``, a string, a tensor with more than one element, ...); ``record_every`` not an
         integer (a float, a ``bool``, a string, ...); ``compile`` or ``warn_diverged`` not a
-        ``bool``; ``x0`` not a tensor or not of the system's dtype.
+        ``bool``; ``x0`` not a tensor or not of the system's dtype; ``farm_trip`` not an
+        ``SCIGTrip``.
     ValueError
         ``t_end``, ``dt``, ``delta_limit``, ``omega_limit`` or ``max_memory_gb`` not finite and
         positive; ``t_end <= dt``; ``t_end`` not a multiple of ``dt`` (the message gives the
@@ -409,7 +476,8 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
         disturbance part that starts at or after the end of the run (the message names the
         ``Disturbance`` field); ``x0`` of the wrong shape, on another device or not finite;
         S disturbances that do not broadcast with the system's batch shape; an estimated peak
-        memory above ``max_memory_gb`` (the message gives the GiB).
+        memory above ``max_memory_gb`` (the message gives the GiB); ``farm_trip`` for a case
+        without an SCIG farm.
     """
     if not isinstance(system, ClosedLoop):
         raise TypeError(f"system must be a powersys.ClosedLoop, got {type(system).__name__}")
@@ -424,6 +492,13 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
     warn_diverged = _flag("warn_diverged", warn_diverged)
     if max_memory_gb is not None:
         max_memory_gb = _positive_real("max_memory_gb", max_memory_gb)
+    if farm_trip is not None:
+        if not isinstance(farm_trip, SCIGTrip):
+            raise TypeError(f"farm_trip must be a powersys.scig.SCIGTrip or None, got "
+                            f"{_describe(farm_trip)}")
+        if not isinstance(system.case.wind, SCIGFarm):
+            raise ValueError(f"farm_trip needs a case with an SCIG farm (StudyCase(wind="
+                             f"SCIGFarm())), got wind={type(system.case.wind).__name__}")
     disturbances = _disturbance_list(disturbance)
     for i, d in enumerate(disturbances):
         _check_onsets(d, i, t_end, dt)
@@ -434,7 +509,7 @@ def simulate(system: ClosedLoop, disturbance: Disturbance | Sequence[Disturbance
 
     x = _initial_state(system, x0).clone()
     args = (system, disturbances, x, n_steps, dt, record_every, delta_limit, omega_limit,
-            compile, warn_diverged, max_memory_gb)
+            compile, warn_diverged, max_memory_gb, farm_trip)
     if torch.is_grad_enabled():
         return _integrate(*args)
     # without autograd, inference mode saves the per-operation bookkeeping (about 15 % here);
@@ -680,7 +755,8 @@ def _memory_bytes(n_steps: int, record_every: int, batch: int, n_states: int, n_
 def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n_steps: int,
                dt: float, record_every: int, delta_limit: float, omega_limit: float,
                compile: bool, warn_diverged: bool,
-               max_memory_gb: float | None = None) -> SimulationResult:
+               max_memory_gb: float | None = None,
+               farm_trip: SCIGTrip | None = None) -> SimulationResult:
     """The RK4 loop of :func:`simulate` (arguments validated there; ``record_every`` divides
     ``n_steps``)."""
     dtype, device = x.dtype, x.device
@@ -704,8 +780,10 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         return torch.addcmul(Pm.unsqueeze(-1) + pm_abs, Pm.unsqueeze(-1), pm_frac)
 
     force_newton = any(d.has_fault for d in disturbances)
-    uses_wind = system.has_wind and any(
-        d.wind_step or d.gust_amplitude or d.wind_series is not None for d in disturbances)
+    trip = None if farm_trip is None else _FarmTrip(farm_trip, system, dt, dtype)
+    # a farm that can trip needs the per-call wind-speed factors: the trip acts through them
+    uses_wind = system.has_wind and (trip is not None or any(
+        d.wind_step or d.gust_amplitude or d.wind_series is not None for d in disturbances))
     newton = system.needs_newton or force_newton
     rhs = system.right_hand_side(newton=newton, wind_varies=uses_wind)
     if max_memory_gb is not None:
@@ -773,24 +851,36 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
                                      torch.maximum(a3["residual"], a4["residual"]))
         return x_new, a1, a4.get("sigma"), residual
 
-    def advance(x, diverged, t_div, t_next, pm_k, fault_k, dv0, dv1, dv2, guess):
-        """One eager RK4 step plus the per-element divergence flags and freezing (no host
-        sync; ``_unbound_chunk`` is the same step on the unbound states, for compiling)."""
+    def advance(x, diverged, t_div, first, t_next, pm_k, fault_k, dv0, dv1, dv2, guess,
+                tripped):
+        """One eager RK4 step plus the per-element divergence flags, their first cause, the
+        freezing and the farm's protection (no host sync; ``_unbound_chunk`` is the same step
+        on the unbound states, for compiling)."""
+        if trip is not None:
+            dv0, dv1, dv2 = (trip.wind(d, tripped) for d in (dv0, dv1, dv2))
         x_new, a1, guess_new, residual = rk4_step(x, pm_k, fault_k, dv0, dv1, dv2, guess)
-        ok = ((x_new - x_ref).abs() <= limit).all(-1)  # NaN compares False
+        dev = (x_new - x_ref).abs()
+        within = dev <= limit  # NaN compares False
+        ok = within.all(-1)
         if residual is not None:
             ok = ok & (residual < _NETWORK_TOL)
         bad = ~ok
-        t_div = torch.where(bad & ~diverged, t_next, t_div)
+        new = bad & ~diverged
+        t_div = torch.where(new, t_next, t_div)
+        first = torch.where(new, _first_cause(dev, limit, within), first)
         diverged = diverged | bad
         x_next = torch.where(diverged.unsqueeze(-1), x, x_new)
         if guess is not None:
             guess_new = torch.where(diverged, guess, guess_new)
+        if trip is not None:
+            tripped = trip.update(tripped, a1["Vm"], x[..., trip.i_slip], diverged, t_next)
         # only the traced signals leave the step
-        return x_next, diverged, t_div, {k: a1[k] for k in _TRACES}, guess_new
+        return x_next, diverged, t_div, first, {k: a1[k] for k in _TRACES}, guess_new, tripped
 
     diverged = torch.zeros(batch, dtype=torch.bool, device=device)
     t_div = torch.full(batch, math.inf, dtype=dtype, device=device)
+    first = torch.full(batch, -1, dtype=torch.int64, device=device)
+    tripped = None if trip is None else trip.start(batch, device)
     # contiguous: a stride-0 warm start would make torch.compile specialise the first step apart
     guess = aux["sigma"].expand(batch).contiguous() if newton else None
     # steps at which the network switches get a cold start of the bus-m Newton iteration
@@ -805,7 +895,7 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
     compiled = None
     if compile:
         compiled = torch.compile(
-            _unbound_chunk(rhs, chunk, dt, lo, hi, x_ref, limit, newton, batch),
+            _unbound_chunk(rhs, chunk, dt, lo, hi, x_ref, limit, newton, batch, trip),
             dynamic=False, fullgraph=True)
     k, checked = 0, False
     while k < n_steps:
@@ -815,38 +905,112 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
             # after the first call (full guards: it compiles or picks this run's graph), the
             # calls of this loop only differ in tensor values and storage offsets
             with _guards_checked_once(first=not checked):
-                x, diverged, t_div, xs_c, auxs_c, guess_new = compiled(
-                    x, diverged, t_div, t_next[k:k + chunk], pm[..., k:k + chunk],
+                x, diverged, t_div, first, xs_c, auxs_c, guess_new, tripped = compiled(
+                    x, diverged, t_div, first, t_next[k:k + chunk], pm[..., k:k + chunk],
                     None if fault is None else fault[..., k:k + chunk],
-                    None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess)
+                    None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess, tripped)
             checked = True
             records.add_chunk(k, xs_c, auxs_c)
             k += chunk
         else:  # one eager step (a switching step, or the tail of a compiled run)
             x_before = x
-            x, diverged, t_div, a1, guess_new = advance(
-                x, diverged, t_div, t_next[k], pm[..., k], fault_at(k), dv_at(2 * k),
-                dv_at(2 * k + 1), dv_at(2 * k + 2), None if switching[k] else guess)
+            x, diverged, t_div, first, a1, guess_new, tripped = advance(
+                x, diverged, t_div, first, t_next[k], pm[..., k], fault_at(k), dv_at(2 * k),
+                dv_at(2 * k + 1), dv_at(2 * k + 2), None if switching[k] else guess, tripped)
             records.add_step(k, x_before, a1, batch)
             k += 1
         if guess is not None:
             guess = guess_new
     # the last record, at t_end (record_every divides n_steps): its signals with the last
     # step's P_m and fault; t below has the same n_steps / record_every + 1 samples
-    _, a_end = rhs(x, pm[..., -1], fault_at(n_steps - 1), dv_at(2 * n_steps), guess)
+    dv_end = dv_at(2 * n_steps)
+    if trip is not None:
+        dv_end = trip.wind(dv_end, tripped)
+    _, a_end = rhs(x, pm[..., -1], fault_at(n_steps - 1), dv_end, guess)
     records.add_step(n_steps, x, a_end, batch)
     n_div = int(diverged.sum())
     if n_div and warn_diverged:
-        logger.warning("simulate: %d of %d batch elements lost synchronism or diverged",
-                       n_div, diverged.numel())
+        labels = [*system.state_names, NETWORK_VIOLATION]
+        counts = torch.bincount(first[diverged], minlength=len(labels)).tolist()
+        causes = ", ".join(f"{name} {c}" for name, c in zip(labels, counts, strict=True) if c)
+        logger.warning("simulate: %d of %d batch elements lost synchronism or diverged (first "
+                       "violation: %s)", n_div, diverged.numel(), causes)
+    if trip is not None and bool(tripped[1].any()):
+        logger.info("simulate: the SCIG farm tripped in %d of %d batch elements",
+                    int(tripped[1].sum()), tripped[1].numel())
     t = torch.arange(0, n_steps + 1, record_every, dtype=dtype, device=device) * dt
     xs, traces = records.stacked()
     return SimulationResult(t=t, x=xs, state_names=system.state_names, diverged=diverged,
-                            t_diverged=t_div, wind_out_of_range=out_of_range, **traces)
+                            t_diverged=t_div, wind_out_of_range=out_of_range,
+                            first_violation=first,
+                            t_farm_trip=None if trip is None else tripped[2],
+                            farm_trip=None if trip is None else tripped[3], **traces)
+
+
+def _first_cause(dev: Tensor, limit: Tensor, within: Tensor) -> Tensor:
+    """``SimulationResult.first_violation`` of a step (...): the state furthest beyond its limit
+    relative to it (NaN counts as infinitely far, ties go to the first state), or ``n_states``
+    (the network) where every state is within its limit.
+
+    ``dev`` = ``|x - x_ref|`` and ``within`` = ``dev <= limit``, each (..., n_states); ``limit``
+    (n_states,).
+    """
+    excess = torch.where(within, torch.zeros_like(dev), dev / limit).nan_to_num(nan=math.inf)
+    return torch.where(within.all(-1), dev.shape[-1], excess.argmax(-1))
+
+
+class _FarmTrip:
+    """:class:`SCIGTrip` as a per-element state of the time loop, carried as a tuple
+    ``(counts (..., n_stages) int64, tripped (...) bool, t_trip (...), cause (...) int64)``:
+    ``counts`` are the consecutive steps each stage's condition has held; a tripped farm sees
+    the wind-speed change ``-v0`` (wind speed 0, below cut-in), so the farm model disconnects
+    it (``y = 0``, ``P = Q = 0``, states frozen). Tensor operations only, also under
+    ``torch.compile``."""
+
+    def __init__(self, trip: SCIGTrip, system: ClosedLoop, dt: float, dtype: torch.dtype):
+        device = system.wind_speed.device
+        delays = [delay for _, delay in trip.undervoltage]
+        self.n_uv = len(delays)
+        self.v_min = torch.tensor([v for v, _ in trip.undervoltage], dtype=dtype, device=device)
+        self.slip_min = None if trip.overspeed_slip is None else -trip.overspeed_slip
+        if self.slip_min is not None:
+            delays.append(trip.overspeed_delay)
+        # a condition that held for m steps has lasted m dt: trip once m dt >= delay (m >= 1)
+        self.need = torch.tensor([max(1, math.ceil(d / dt - 1e-9)) for d in delays],
+                                 dtype=torch.int64, device=device)
+        self.i_slip = system.state_index["wind.slip"]
+        self.v_off = -system.wind_speed.to(dtype)
+
+    def start(self, batch, device) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """The untripped state for the batch shape ``batch``."""
+        return (torch.zeros(*batch, self.need.shape[0], dtype=torch.int64, device=device),
+                torch.zeros(batch, dtype=torch.bool, device=device),
+                torch.full(batch, math.inf, dtype=self.v_off.dtype, device=device),
+                torch.zeros(batch, dtype=torch.int64, device=device))
+
+    def wind(self, dv: Tensor, state) -> Tensor:
+        """The wind-speed change the farm sees: ``dv``, or ``-v0`` where it has tripped."""
+        return torch.where(state[1], self.v_off, dv)
+
+    def update(self, state, Vm: Tensor, slip: Tensor, diverged: Tensor, t_next: Tensor):
+        """The state after a step that started at bus voltage ``Vm`` and slip ``slip`` (...)."""
+        counts, tripped, t_trip, cause = state
+        conditions = []
+        if self.n_uv:
+            conditions.append(Vm.unsqueeze(-1) < self.v_min)
+        if self.slip_min is not None:
+            conditions.append((slip < self.slip_min).unsqueeze(-1))
+        condition = torch.cat(conditions, dim=-1) if len(conditions) > 1 else conditions[0]
+        counts = torch.where(condition, counts + 1, 0)
+        fired = counts >= self.need
+        fire = fired.any(-1) & ~tripped & ~diverged
+        why = torch.where(fired[..., :self.n_uv].any(-1), 1, 2)  # undervoltage first
+        return (counts, tripped | fire, torch.where(fire, t_next, t_trip),
+                torch.where(fire, why, cause))
 
 
 def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Tensor,
-                   limit: Tensor, newton: bool, batch):
+                   limit: Tensor, newton: bool, batch, trip: _FarmTrip | None = None):
     """``chunk`` RK4 steps of ``advance`` written on the unbound states, for ``torch.compile``.
 
     The same arithmetic as the eager step, but every state is its own tensor from the chunk's
@@ -854,9 +1018,10 @@ def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Te
     the state vector the compiler fuses the stages into a few loops instead of materialising
     a concatenated buffer (and its aliases) per stage.
 
-    Returns a function ``(x, diverged, t_div, t_c (chunk, 1), pm_c (..., chunk), fault_c,
-    dv_c (..., 2 chunk + 1), guess) -> (x, diverged, t_div, states before each step (a tuple of
-    n_states tensors (chunk, ...)), signals {name: (chunk, ...)}, guess)``.
+    Returns a function ``(x, diverged, t_div, first, t_c (chunk, 1), pm_c (..., chunk),
+    fault_c, dv_c (..., 2 chunk + 1), guess, tripped) -> (x, diverged, t_div, first, states
+    before each step (a tuple of n_states tensors (chunk, ...)), signals {name: (chunk, ...)},
+    guess, tripped)`` (``tripped``: the state of ``trip``, None without).
     """
     n = lo.shape[0]
     bounds = [(None if math.isinf(a) else a, None if math.isinf(b) else b)
@@ -884,24 +1049,34 @@ def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Te
                                      torch.maximum(a3["residual"], a4["residual"]))
         return s_new, a1, a4.get("sigma"), residual
 
-    def run(x, diverged, t_div, t_c, pm_c, fault_c, dv_c, guess):
+    def run(x, diverged, t_div, first, t_c, pm_c, fault_c, dv_c, guess, tripped):
         s = x.unbind(-1)
         history, signals = [], []
         for j in range(chunk):
             history.append(s)
+            dvs = (None,) * 3 if dv_c is None else (dv_c[..., 2 * j], dv_c[..., 2 * j + 1],
+                                                    dv_c[..., 2 * j + 2])
+            if trip is not None:
+                dvs = tuple(trip.wind(d, tripped) for d in dvs)
             s_new, a1, guess_new, residual = rk4(
-                s, pm_c[..., j], None if fault_c is None else fault_c[..., j],
-                *((None,) * 3 if dv_c is None else (dv_c[..., 2 * j], dv_c[..., 2 * j + 1],
-                                                    dv_c[..., 2 * j + 2])), guess)
-            ok = None
+                s, pm_c[..., j], None if fault_c is None else fault_c[..., j], *dvs, guess)
+            ok, devs, withins = None, [], []
             for i in range(n):
-                ok_i = (s_new[i] - refs[i]).abs() <= limits[i]  # NaN compares False
+                dev_i = (s_new[i] - refs[i]).abs()
+                ok_i = dev_i <= limits[i]  # NaN compares False
                 ok = ok_i if ok is None else ok & ok_i
+                devs.append(dev_i)
+                withins.append(ok_i)
             if residual is not None:
                 ok = ok & (residual < _NETWORK_TOL)
             bad = ~ok
-            t_div = torch.where(bad & ~diverged, t_c[j], t_div)
+            new = bad & ~diverged
+            t_div = torch.where(new, t_c[j], t_div)
+            first = torch.where(new, _first_cause(torch.stack(devs, -1), limit,
+                                                  torch.stack(withins, -1)), first)
             diverged = diverged | bad
+            if trip is not None:
+                tripped = trip.update(tripped, a1["Vm"], s[trip.i_slip], diverged, t_c[j])
             s = tuple(torch.where(diverged, a, b) for a, b in zip(s, s_new, strict=True))
             if guess is not None:
                 guess_new = torch.where(diverged, guess, guess_new)
@@ -911,7 +1086,7 @@ def _unbound_chunk(rhs, chunk: int, dt: float, lo: Tensor, hi: Tensor, x_ref: Te
                        for i in range(n))
         traces = {key: torch.stack([torch.broadcast_to(a[key], batch) for a in signals])
                   for key in _TRACES}
-        return torch.stack(s, dim=-1), diverged, t_div, states, traces, guess
+        return torch.stack(s, dim=-1), diverged, t_div, first, states, traces, guess, tripped
 
     return run
 

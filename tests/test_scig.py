@@ -20,6 +20,7 @@ from powersys import (
     scig,
     simulate,
 )
+from powersys.scig import SCIGTrip
 
 F64 = torch.float64
 FARM = SCIGFarm()
@@ -173,3 +174,161 @@ def test_gust_moves_the_slip_and_float32_follows_float64():
     r32 = simulate(ClosedLoop(op.to(torch.float32)), dist, t_end=3.0, dt=0.01)
     torch.testing.assert_close(r32.x[..., :2].double(), res.x[..., :2], rtol=0, atol=1e-4)
     torch.testing.assert_close(r32["wind.slip"].double(), slip, rtol=0, atol=1e-5)
+
+
+# --------------------------------------------------------------------------------------------
+# loss of stability of the farm: the first violation and the optional protection (SCIGTrip)
+# --------------------------------------------------------------------------------------------
+
+#: P = 0.3 (a generator far from its own limit) at 20 m/s (pitched, rated power): a 350 ms fault
+#: at bus m carries the slip past pull-out and it runs away; 300 ms it survives (tests below)
+RUNAWAY_OP = operating_point(CASE, P=0.3, Vt=1.0, wind_speed=20.0)
+LONG_FAULT = Disturbance(fault_time=0.1, fault_duration=0.35)
+DT = 0.005
+
+
+def test_the_farm_past_pull_out_is_the_first_violation_before_the_rotor_angle():
+    """The farm loses stability, not the generator: the slip passes the pull-out slip, the
+    machine draws ever more reactive power, the bus voltage sags, and the slip reaches its limit
+    while the rotor angle is still well within its own (the flag names ``wind.slip``)."""
+    s_max, _ = scig.pullout(FARM)
+    res = simulate(ClosedLoop(RUNAWAY_OP), [Disturbance(fault_time=0.1, fault_duration=0.3),
+                                            LONG_FAULT], t_end=4.0, dt=DT, warn_diverged=False)
+    assert res.diverged.tolist() == [False, True]
+    assert res.violation_names().tolist() == ["", "wind.slip"]
+    assert res.first_violation.tolist() == [-1, res.state_names.index("wind.slip")]
+    slip = res["wind.slip"][1]
+    k_div = int(round(float(res.t_diverged[1]) / DT))
+    past = int(torch.nonzero(slip < -s_max)[0])
+    assert past * DT < 0.5 < 1.5 < k_div * DT  # past pull-out soon after clearing, flagged later
+    assert float(slip[k_div - 1]) < -0.29  # frozen at its last state within slip_limit (0.3)
+    delta0 = float(RUNAWAY_OP.delta0)
+    assert float((res["delta"][1, :k_div] - delta0).abs().max()) < math.radians(120.0)
+    # past pull-out the machine absorbs far more reactive power and the voltage sags
+    q0 = float(res.Q_farm[1, 0])
+    assert float(res.Q_farm[1, k_div - 1]) < q0 - 0.5
+    assert float(res.Vm[1, k_div - 1]) < 0.9 < float(res.Vm[0, -1])
+    # the 300 ms fault also passes pull-out briefly, but the slip comes back
+    assert float(res["wind.slip"][0].min()) < -s_max
+    assert float(res["wind.slip"][0, -1]) == pytest.approx(float(RUNAWAY_OP.x0[5]), abs=2e-3)
+
+
+def test_the_generator_losing_synchronism_first_is_named_too():
+    # P = 0.5 at 18 m/s: the same fault costs the generator its synchronism first
+    op = operating_point(CASE, P=torch.tensor([0.3, 0.5]), Vt=1.0,
+                         wind_speed=torch.tensor([20.0, 18.0]))
+    res = simulate(ClosedLoop(op), [LONG_FAULT, Disturbance(fault_time=0.1, fault_duration=0.3)],
+                   t_end=3.0, dt=DT, warn_diverged=False)
+    assert res.violation_names().tolist() == ["wind.slip", "delta"]
+
+
+#: (pinned) values of the existing slip-limit run (test_fault_moves_the_slip_..., above) from
+#: the simulator before first_violation and the farm trip existed
+PINNED = {("x", 0, 100, 5): -0.006870982090094703, ("x", 0, 200, 0): 0.656819965282844,
+          ("x", 1, 68, 5): -0.02998799628722398, ("x", 1, 60, 1): 1.0141341134807436,
+          ("Vm", 0, 150): 0.9859094924041105, ("P_farm", 0, 150): 0.17754453364235842}
+
+
+def test_the_trip_is_off_by_default_and_a_trip_that_never_fires_changes_no_bit():
+    with pytest.warns(UserWarning, match="pull-out"):
+        case = StudyCase(wind=SCIGFarm(slip_limit=0.03))
+    op = operating_point(case, P=0.5, Vt=1.0, wind_speed=torch.tensor([12.0, 12.0]))
+    dist = [Disturbance(fault_time=0.1, fault_duration=0.1),
+            Disturbance(fault_time=0.1, fault_duration=0.3)]
+    plain = simulate(ClosedLoop(op), dist, t_end=1.0, dt=DT, warn_diverged=False)
+    assert plain.t_farm_trip is None and plain.farm_trip is None
+    with pytest.raises(ValueError, match="no farm trip"):
+        plain.farm_trip_names()
+    for (name, *index), value in PINNED.items():
+        assert float(getattr(plain, name)[tuple(index)]) == pytest.approx(value, rel=1e-11,
+                                                                          abs=1e-14)
+    assert plain.t_diverged[1].item() == pytest.approx(0.345, abs=1e-12)
+    # a protection whose stages never act goes through the masked trip path: the same bits
+    idle = SCIGTrip(undervoltage=((0.01, 100.0),), overspeed_slip=0.9)
+    tripless = simulate(ClosedLoop(op), dist, t_end=1.0, dt=DT, warn_diverged=False,
+                        farm_trip=idle)
+    assert torch.isinf(tripless.t_farm_trip).all() and tripless.farm_trip.tolist() == [0, 0]
+    assert tripless.farm_trip_names().tolist() == ["", ""]
+    for name in ("x", "Pe", "Vt", "Vm", "P_farm", "Q_farm", "diverged", "t_diverged",
+                 "first_violation"):
+        assert torch.equal(getattr(tripless, name), getattr(plain, name)), name
+
+
+def test_the_undervoltage_trip_stops_the_injection_after_its_delay():
+    trip = SCIGTrip(undervoltage=((0.5, 0.16),), overspeed_slip=None)
+    free = simulate(ClosedLoop(RUNAWAY_OP), LONG_FAULT, t_end=2.5, dt=DT, warn_diverged=False)
+    res = simulate(ClosedLoop(RUNAWAY_OP), LONG_FAULT, t_end=2.5, dt=DT, warn_diverged=False,
+                   farm_trip=trip)
+    # the fault at bus m holds V_m below 0.5 pu from 0.1 s: the stage acts 0.16 s later
+    assert float(res.Vm[int(round(0.1 / DT))]) < 0.5
+    assert float(res.t_farm_trip) == pytest.approx(0.1 + 0.16, abs=1e-9)
+    assert res.farm_trip_names() == "undervoltage" and int(res.farm_trip) == 1
+    k = int(round(float(res.t_farm_trip) / DT))
+    assert torch.all(res.P_farm[k:] == 0.0) and torch.all(res.Q_farm[k:] == 0.0)
+    assert float(res.P_farm[:k].abs().min()) > 0.0  # connected before (also in the fault)
+    # until the trip the run is the unprotected one; afterwards the farm's states are frozen
+    assert torch.equal(res.x[:k + 1], free.x[:k + 1])
+    assert torch.all(res["wind.slip"][k:] == res["wind.slip"][k])
+    # disconnected before it ran away, the farm is no longer flagged, and the bus voltage
+    # swings about 1 pu instead of sagging with the running-away machine
+    assert bool(free.diverged) and not bool(res.diverged)
+    last = int(round(1.0 / DT))
+    assert float(res.Vm[-last:].mean()) > 0.95 > 0.9 > float(free.Vm[-last:].mean())
+
+
+def test_the_overspeed_trip_acts_past_its_slip_after_its_delay():
+    stage = dict(undervoltage=(), overspeed_slip=0.1)
+    runs = [simulate(ClosedLoop(RUNAWAY_OP), LONG_FAULT, t_end=2.0, dt=DT, warn_diverged=False,
+                     farm_trip=SCIGTrip(**stage, overspeed_delay=delay)) for delay in (0.0, 0.05)]
+    instant, delayed = runs
+    assert instant.farm_trip_names() == "overspeed" == delayed.farm_trip_names()
+    slip = instant["wind.slip"]
+    k0 = int(torch.nonzero(slip < -0.1)[0])  # the first step that starts beyond the limit
+    # trips the farm at its end without a delay, 0.05 s after its start with one
+    assert float(instant.t_farm_trip) == pytest.approx(float(instant.t[k0]) + DT, abs=1e-9)
+    assert float(delayed.t_farm_trip) == pytest.approx(float(instant.t[k0]) + 0.05, abs=1e-9)
+    k = k0 + 1
+    assert torch.all(instant.P_farm[k:] == 0.0) and float(instant.P_farm[k - 1]) != 0.0
+    assert torch.all(slip[k:] == slip[k])  # the disconnected farm's states are frozen
+    assert not instant.diverged and not delayed.diverged
+
+
+def test_the_trip_is_per_element_in_a_batch_and_float32_follows():
+    op = operating_point(CASE, P=0.3, Vt=1.0, wind_speed=torch.tensor([20.0, 20.0]))
+    trip = SCIGTrip(undervoltage=(), overspeed_slip=0.1)
+    dist = [Disturbance(fault_time=0.1, fault_duration=0.1), LONG_FAULT]
+    res = simulate(ClosedLoop(op), dist, t_end=1.5, dt=DT, warn_diverged=False, farm_trip=trip)
+    assert res.farm_trip_names().tolist() == ["", "overspeed"]
+    assert math.isinf(res.t_farm_trip[0]) and 0.3 < float(res.t_farm_trip[1]) < 1.0
+    alone = simulate(ClosedLoop(operating_point(CASE, P=0.3, Vt=1.0, wind_speed=20.0)), dist[0],
+                     t_end=1.5, dt=DT, warn_diverged=False)
+    torch.testing.assert_close(res.x[0], alone.x, rtol=0, atol=1e-12)
+    r32 = simulate(ClosedLoop(op.to(torch.float32)), dist, t_end=1.5, dt=DT,
+                   warn_diverged=False, farm_trip=trip)
+    assert r32.t_farm_trip.dtype == torch.float32
+    assert float(r32.t_farm_trip[1]) == pytest.approx(float(res.t_farm_trip[1]), abs=2 * DT)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"undervoltage": ((0.0, 1.0),)}, "undervoltage"),
+    ({"undervoltage": ((0.8, -1.0),)}, "undervoltage"),
+    ({"undervoltage": ((0.8,),)}, "undervoltage"),
+    ({"undervoltage": 0.8}, "undervoltage"),
+    ({"overspeed_slip": 0.0}, "overspeed_slip"),
+    ({"overspeed_slip": 1.5}, "overspeed_slip"),
+    ({"overspeed_delay": math.nan}, "overspeed_delay"),
+    ({"undervoltage": (), "overspeed_slip": None}, "stage"),
+])
+def test_bad_trip_settings_raise_naming_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        SCIGTrip(**kwargs)
+
+
+def test_a_trip_needs_an_scig_farm():
+    from powersys import WindFarm
+    loop = ClosedLoop(operating_point(StudyCase(wind=WindFarm()), P=0.5, Vt=1.0,
+                                      wind_speed=12.0))
+    with pytest.raises(ValueError, match="farm_trip"):
+        simulate(loop, None, t_end=0.1, dt=0.01, farm_trip=SCIGTrip())
+    with pytest.raises(TypeError, match="farm_trip"):
+        simulate(ClosedLoop(RUNAWAY_OP), None, t_end=0.1, dt=0.01, farm_trip=0.8)

@@ -29,6 +29,7 @@ from powersys import (
     standard_disturbances,
 )
 from powersys.metrics import itae
+from powersys.simulate import _first_cause
 
 CASE = StudyCase()
 NO_FARM = CASE.without_wind()
@@ -193,6 +194,51 @@ def test_divergence_is_flagged_per_batch_element():
         torch.testing.assert_close(res.x[i], alone.x, rtol=0, atol=1e-12)
 
 
+def test_first_violation_names_the_state_that_left_its_limit_first(caplog):
+    op = operating_point(NO_FARM, P=torch.tensor([0.5, 0.5, 0.5]), Vt=1.0)
+    small = Disturbance(pm_step=0.01, pm_time=0.1)
+    huge = Disturbance(pm_step=3.0, pm_time=0.1)
+    loop = ClosedLoop(op)
+    with caplog.at_level("WARNING", logger="powersys.simulate"):
+        res = simulate(loop, [small, huge, small], t_end=2.0, dt=0.01)
+    assert "first violation: delta 1" in caplog.text
+    assert res.first_violation.dtype == torch.int64
+    assert res.violation_names().tolist() == ["", "delta", ""]
+    assert res.first_violation.tolist() == [-1, loop.state_index["delta"], -1]
+    # a tight speed limit is crossed before the angle limit: then omega is named
+    tight = simulate(loop, [small, huge, small], t_end=2.0, dt=0.01, omega_limit=0.002,
+                     warn_diverged=False)
+    assert tight.violation_names().tolist() == ["", "omega", ""]
+    assert float(tight.t_diverged[1]) < float(res.t_diverged[1])
+    # the unflagged trajectory confirms it: at the flagged step the speed is beyond 0.002 pu,
+    # the angle within its limit, and one step earlier both were within
+    free = simulate(loop, huge, t_end=2.0, dt=0.01, delta_limit=1e3, omega_limit=1e3,
+                    warn_diverged=False)
+    k = int(round(float(tight.t_diverged[1]) / 0.01))
+    domega, ddelta = free.domega[1].abs(), (free["delta"][1] - op.delta0[1]).abs()
+    assert float(domega[k]) > 0.002 >= float(domega[k - 1])
+    assert float(ddelta[k]) < math.pi
+    # a single element: a name, not an array
+    one = simulate(ClosedLoop(operating_point(NO_FARM, P=0.5, Vt=1.0)), huge, t_end=1.0,
+                   dt=0.01, warn_diverged=False)
+    assert one.violation_names() == "delta"
+
+
+def test_first_cause_rules():
+    """The cause of a step: the state furthest beyond its limit relative to it, a non-finite
+    state before any finite one, the first state on a tie, the network where no state is
+    beyond its limit."""
+    limit = torch.tensor([1.0, 0.1, torch.finfo(torch.float64).max], dtype=torch.float64)
+    dev = torch.tensor([[2.0, 0.15, 0.0],      # 2x beyond vs 1.5x: state 0
+                        [1.2, 0.5, 0.0],       # 1.2x vs 5x: state 1
+                        [5.0, math.nan, 0.0],  # NaN first
+                        [0.5, 0.05, math.inf],  # an unlimited state gone infinite
+                        [2.0, 0.2, 0.0],       # a tie: the first
+                        [0.5, 0.05, 1e300]],   # all within: the network (n_states)
+                       dtype=torch.float64)
+    assert _first_cause(dev, limit, dev <= limit).tolist() == [0, 1, 1, 2, 0, 3]
+
+
 def test_batch_shapes_of_operating_points_and_disturbances():
     P = torch.tensor([0.4, 0.5, 0.6], dtype=torch.float64)
     d1 = Disturbance(pm_step_frac=0.1, pm_time=0.05, name="pm")
@@ -316,3 +362,31 @@ def test_gradient_of_itae_wrt_a_leadlag_gain_matches_finite_differences():
     res = simulate(ClosedLoop(op, tcsc=ll), dist, t_end=1.0, dt=0.01)
     itae(res.t, res.domega).backward()
     assert float(ll.K.grad) == pytest.approx(float(g), rel=1e-10)
+
+
+@pytest.mark.slow
+def test_compiled_loop_reports_the_first_violation_and_the_farm_trip_as_eager():
+    """``compile=True`` with the SCIG farm's protection (about 2-3 minutes of cold compilation
+    on 2 cores, hence ``-m slow``): the same trajectories, first violations and trips as the
+    eager loop; one element trips on overspeed, one on undervoltage and then loses
+    synchronism, one rides through."""
+    from powersys import SCIGFarm
+    from powersys.scig import SCIGTrip
+
+    op = operating_point(StudyCase(wind=SCIGFarm()), P=torch.tensor([0.3, 0.3, 0.5]), Vt=1.0,
+                         wind_speed=torch.tensor([20.0, 20.0, 18.0]))
+    dist = [Disturbance(fault_time=0.1, fault_duration=f) for f in (0.1, 0.35, 0.3)]
+    kwargs = dict(t_end=1.0, dt=0.005, warn_diverged=False,
+                  farm_trip=SCIGTrip(undervoltage=((0.6, 0.4),), overspeed_slip=0.1))
+    with torch.no_grad():
+        eager = simulate(ClosedLoop(op), dist, **kwargs)
+        compiled = simulate(ClosedLoop(op), dist, compile=True, **kwargs)
+    assert eager.violation_names().tolist() == ["", "", "delta"]
+    assert eager.farm_trip_names().tolist() == ["", "overspeed", "undervoltage"]
+    assert eager.t_farm_trip[2].item() == pytest.approx(0.5, abs=1e-9)
+    for name in ("first_violation", "farm_trip", "diverged"):
+        assert torch.equal(getattr(compiled, name), getattr(eager, name)), name
+    torch.testing.assert_close(compiled.t_farm_trip, eager.t_farm_trip, rtol=0, atol=1e-12)
+    torch.testing.assert_close(compiled.t_diverged, eager.t_diverged, rtol=0, atol=1e-12)
+    torch.testing.assert_close(compiled.x, eager.x, rtol=0, atol=1e-10)
+    torch.testing.assert_close(compiled.P_farm, eager.P_farm, rtol=0, atol=1e-10)
