@@ -257,7 +257,7 @@ def test_equilibrium_bad_input():
 # --------------------------------------------------------------------------------------------
 
 #: The classical machine within the model: no saliency (X_q = X'_d), E'_q frozen (T'_d0 = 1e9 s
-#: moves it by < 1e-8 pu in 4 s), D = 0, no farm, the TCSC at X0 without a controller, and a
+#: moves it by < 1e-7 pu in 15 s), D = 0, no farm, the TCSC at X0 without a controller, and a
 #: near-solid fault (X_fault = 1e-6 pu: P_e during the fault ~ 1e-5 pu).
 CLASSICAL = StudyCase(generator=Generator(Xq=0.3, Xd_p=0.3, Td0_p=1e9, D=0.0),
                       network=Network(X_fault=1e-6), wind=None)
@@ -397,7 +397,7 @@ def test_cct_batch_shape_and_dtype(dtype):
 
 
 #: The study machine without a stabiliser and without the farm at P = 0.5 pu: small-signal
-#: stable (slowest eigenvalue real part -0.23 1/s) but, through its high-gain exciter (K_A =
+#: stable (largest eigenvalue real part -0.23 1/s) but, through its high-gain exciter (K_A =
 #: 200, E_fd between its +-6 pu ceilings), negatively damped at large swings (Kundur 1994
 #: ch. 12): past a clearing time the oscillation grows over several swings until a pole slips.
 def unstabilised_machine() -> ClosedLoop:
@@ -486,7 +486,7 @@ def test_the_study_cpss_cct_is_cut_short_by_a_3_s_horizon():
 @pytest.mark.slow
 def test_the_study_cpss_cct_converges_by_a_10_s_horizon():
     """The study's settings (dt = 5 ms, tol = 1 ms): CCT at 3, 8, 10 and 15 s after clearing
-    from two calls (3 + 5 s and the default 10 + 5 s); measured 0.1396, 0.1353, 0.1353,
+    from two calls (3 + 5 s and the default 10 + 5 s); measured 0.1395, 0.1353, 0.1353,
     0.1353 s. The 10-s value is converged (the 15-s one agrees) and below the 3-s one."""
     loop = study_cpss_loop()
     short = critical_clearing_time(loop, t_after=3.0, t_check=5.0)
