@@ -41,6 +41,7 @@ from . import (
     training,
     transient,
     tuning,
+    turbulence,
     wind,
     ybus,
 )
@@ -88,7 +89,7 @@ __all__ = [
     "modal_analysis", "objectives", "operating_point", "plot_mode_loci", "plot_root_locus",
     "plot_s_plane", "post_disturbance_equilibrium", "residue_angle", "residues", "scig",
     "simulate", "stability", "standard_disturbances", "track_modes", "track_swing_mode",
-    "tracking", "training", "tuning", "wind",
+    "tracking", "training", "tuning", "turbulence", "wind",
     # the network-general layer (docs/network.md)
     "System", "GridModel", "IEEEST", "cases", "facts", "farms", "governors", "grid",
     "linearize_system", "loadflow", "machines", "modeshapes", "power_flow", "signals",
