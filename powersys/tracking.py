@@ -32,16 +32,26 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .linear import LinearModel
-from .modal import ModalResult, damping_ratio, modal_analysis
+from .linear import LinearModel, close_loop
+from .modal import (
+    ModalResult,
+    _match_states,
+    _participation,
+    damping_ratio,
+    modal_analysis,
+)
 from .objectives import closed_loop_matrix
-from .params import finite_real
+from .params import finite_real, integer
 
 __all__ = [
     "ModeTrack",
     "track_modes",
     "SwingMode",
     "track_swing_mode",
+    "SweepTrack",
+    "track_sweep",
+    "SwingSweep",
+    "track_swing_sweep",
     "residues",
     "residue_angle",
     "plot_root_locus",
@@ -100,22 +110,23 @@ class ModeTrack:
         return self.alpha.shape[0]
 
 
-def _check_matrix(A: Any, alpha: float, shape: torch.Size | None) -> Tensor:
+def _check_matrix(A: Any, alpha: float, shape: torch.Size | None,
+                  name: str = "matrix_fn") -> Tensor:
     if not isinstance(A, Tensor):
-        raise TypeError(f"matrix_fn({alpha:g}) must return a torch.Tensor, got {type(A).__name__}")
+        raise TypeError(f"{name}({alpha:g}) must return a torch.Tensor, got {type(A).__name__}")
     if not A.is_floating_point():
-        raise TypeError(f"matrix_fn({alpha:g}) must return a real floating tensor, got {A.dtype}")
+        raise TypeError(f"{name}({alpha:g}) must return a real floating tensor, got {A.dtype}")
     if A.ndim < 2 or A.shape[-1] != A.shape[-2] or A.shape[-1] == 0:
         raise ValueError(
-            f"matrix_fn({alpha:g}) must return shape (..., N, N) (square), got {tuple(A.shape)}"
+            f"{name}({alpha:g}) must return shape (..., N, N) (square), got {tuple(A.shape)}"
         )
     if shape is not None and A.shape != shape:
         raise ValueError(
-            f"matrix_fn({alpha:g}) returned shape {tuple(A.shape)}, but matrix_fn(alpha0) had "
+            f"{name}({alpha:g}) returned shape {tuple(A.shape)}, but {name} at the start had "
             f"{tuple(shape)}: the shape must not change with alpha"
         )
     if not bool(torch.isfinite(A).all()):
-        raise ValueError(f"matrix_fn({alpha:g}) returned NaN or inf entries")
+        raise ValueError(f"{name}({alpha:g}) returned NaN or inf entries")
     return A.detach()
 
 
@@ -173,6 +184,8 @@ class _Options:
     margin: float
     proximity_weight: float
     symmetry_tol: float
+    scale: Tensor | None = None  # (..., N, 1): state weights applied before the MAC
+    repeated: bool = False  # accept a match into the eigenspace of a repeated eigenvalue
 
 
 def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Tensor,
@@ -194,7 +207,7 @@ def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Ten
     pair = (real_c.unsqueeze(-1) & real_c.unsqueeze(-2)) | (conj & ~real_c.unsqueeze(-1))
     pair &= ~torch.eye(n, dtype=torch.bool, device=lam_c.device)
 
-    mac = _mac(v_cur, V_c)  # (..., k, N)
+    mac = _mac(v_cur, V_c) if opt.scale is None else _mac(opt.scale * v_cur, opt.scale * V_c)
     rho = torch.maximum((pred - lam_cur).abs(), 1e-3 * torch.clamp(lam_cur.abs(), min=1.0))
     dist = (lam_c.unsqueeze(-2) - pred.unsqueeze(-1)).abs()  # (..., k, N)
     score = mac + opt.proximity_weight * rho.unsqueeze(-1) / (rho.unsqueeze(-1) + dist)
@@ -240,6 +253,10 @@ def _match(lam_cur: Tensor, v_cur: Tensor, pred: Tensor, lam_c: Tensor, V_c: Ten
             convention |= symmetric.squeeze(-1)
         else:
             j = j1
+        # nothing allowed (the match is ambiguous anyway): the best candidate still free, so
+        # that an accepted ambiguous match (track_sweep) never takes a candidate twice
+        free_best = torch.where(taken, -inf, s_i).argmax(dim=-1, keepdim=True)
+        j = torch.where(torch.isfinite(d1), j, free_best)
         s_j = torch.gather(s_i, -1, j)
         rival = torch.where(in_p, -inf, s_i).amax(dim=-1, keepdim=True)
         good = (torch.isfinite(d1) & (torch.gather(m_i, -1, j) >= opt.mac_min)
@@ -275,7 +292,38 @@ class _Leg:
     macs: list[Tensor]  # (..., k) MAC of each accepted step
     choice: Tensor  # (..., k) indices into the eigen-decomposition at a1
     ambiguous: Tensor  # (..., k) bool: a match accepted while ambiguous at the smallest step
-    crossed: Tensor  # (..., k) bool: a chosen candidate was not the one nearest the prediction
+
+
+def _eigen_tol(lam: Tensor) -> Tensor:
+    """``sqrt(eps) max(1, max |lambda|)`` (..., 1): eigenvalues closer than this are equal."""
+    return math.sqrt(torch.finfo(lam.real.dtype).eps) * torch.clamp(
+        lam.abs().amax(dim=-1, keepdim=True), min=1.0)
+
+
+def _repeated_match(v: Tensor, lam_c: Tensor, V_c: Tensor, choice: Tensor,
+                    opt: _Options) -> Tensor:
+    """(..., k) bool: the chosen eigenvalue is repeated and the tracked vector lies in its
+    eigenspace.
+
+    Within the eigenspace of a repeated eigenvalue the eigenvectors are an arbitrary basis, so
+    no single candidate has a high MAC, yet the eigenvalue is determined. The test is the MAC
+    with the subspace ``S`` spanned by the candidates equal to the chosen one (within
+    :func:`_eigen_tol`), ``v^H P_S v / v^H v`` with the orthogonal projector ``P_S``: at least
+    ``mac_min``, and every candidate outside ``S`` at least ``margin`` below it.
+    """
+    vs, Vs = (v, V_c) if opt.scale is None else (opt.scale * v, opt.scale * V_c)
+    chosen = torch.gather(lam_c, -1, choice)  # (..., k)
+    member = (lam_c.unsqueeze(-2) - chosen.unsqueeze(-1)).abs() <= _eigen_tol(lam_c).unsqueeze(-1)
+    m = member.to(Vs.dtype)  # (..., k, N)
+    gram = Vs.conj().transpose(-1, -2) @ Vs  # (..., N, N)
+    proj = Vs.conj().transpose(-1, -2) @ vs  # (..., N, k)
+    b = proj.transpose(-1, -2) * m  # (..., k, N): the cluster's part
+    G = gram.unsqueeze(-3) * (m.unsqueeze(-1) * m.unsqueeze(-2).conj())  # (..., k, N, N)
+    x = (torch.linalg.pinv(G, hermitian=True) @ b.unsqueeze(-1)).squeeze(-1)
+    mac_s = (b.conj() * x).sum(dim=-1).real / (vs.abs() ** 2).sum(dim=-2)
+    outside = torch.where(member, torch.zeros_like(mac_s).unsqueeze(-1),
+                          _mac(vs, Vs)).amax(dim=-1)
+    return (member.sum(dim=-1) >= 2) & (mac_s >= opt.mac_min) & (outside <= mac_s - opt.margin)
 
 
 def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float,
@@ -292,7 +340,6 @@ def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float
     dev = cursor.lam.device
     active = torch.ones(shape, dtype=torch.bool, device=dev)
     ambiguous = torch.zeros(shape, dtype=torch.bool, device=dev)
-    crossed = torch.zeros(shape, dtype=torch.bool, device=dev)
     alphas: list[float] = []
     path: list[Tensor] = []
     macs: list[Tensor] = []
@@ -307,6 +354,8 @@ def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float
         pred = lam_cur if lam_prev is None else lam_cur + (lam_cur - lam_prev) * (
             step / cursor.h_prev)
         choice, good, mac, convention = _match(lam_cur, cursor.vec, pred, lam_c, V_c, opt)
+        if opt.repeated and not bool((good | ~active).all()):
+            good = good | _repeated_match(cursor.vec, lam_c, V_c, choice, opt)
         if not bool((good | ~active).all()):
             if h / 2.0 >= hmin:
                 h = h / 2.0
@@ -323,8 +372,6 @@ def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float
             ambiguous |= active & ~good
             active &= good
             logger.debug("continuation: ambiguous match accepted at %g (step %g)", a_new, step)
-        nearest = (lam_c.unsqueeze(-2) - pred.unsqueeze(-1)).abs().argmin(dim=-1)
-        crossed |= choice != nearest
         cursor.lam_prev, cursor.h_prev = lam_cur, step
         cursor.lam = torch.gather(lam_c, -1, choice)
         cursor.vec = _take_columns(V_c, choice)
@@ -335,8 +382,7 @@ def _walk(eig_at: Callable[[float], tuple[Tensor, Tensor]], a0: float, a1: float
         if bool(((mac >= 0.5 * (1.0 + opt.mac_min)) | ~active).all()) and not bool(
                 convention.any()):
             h = min(h * grow, hmax)
-    return _Leg(alphas=alphas, path=path, macs=macs, choice=choice, ambiguous=ambiguous,
-                crossed=crossed)
+    return _Leg(alphas=alphas, path=path, macs=macs, choice=choice, ambiguous=ambiguous)
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -666,6 +712,569 @@ def _swing_from_track(track: ModeTrack) -> SwingMode:
         real_modes=torch.where(overdamped.unsqueeze(-1), real_sorted, nan),
         open_loop=track.start[..., 0],
         path=track,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# continuation across operating points (a sweep)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class SweepTrack:
+    """Modes followed across the points of a sweep (returned by :func:`track_sweep`).
+
+    Per-point values refer to the interval between the point and its neighbour towards the
+    ``anchor`` (the point the continuation started from); at the anchor they are trivial.
+
+    Attributes
+    ----------
+    points : Tensor, shape (n_points,), real
+        The sweep parameter (e.g. wind speed), in the order given.
+    eigenvalue : Tensor, shape (..., n_points, k), complex
+        ``eigenvalue[..., p, j]``: the ``j``-th tracked mode at ``points[p]``.
+    damping : Tensor, shape (..., n_points, k), real
+        ``zeta = -Re / |lambda|``.
+    frequency_hz : Tensor, shape (..., n_points, k), real
+        ``|Im lambda| / 2 pi``.
+    rotor_participation : Tensor or None, shape (..., n_points, k), real
+        The summed participation of the rotor states (None without ``state_names``).
+    mac : Tensor, shape (..., n_points, k), real
+        MAC between the mode's right eigenvectors at the point and at its anchor-side
+        neighbour (1 at the anchor).
+    ambiguous : Tensor, shape (..., n_points, k), bool
+        The match into this point stayed ambiguous at the smallest step (flagged: the mode may
+        have changed branch here).
+    crossed : Tensor, shape (..., n_points, k), bool
+        On the way into this point a chosen candidate was not the eigenvalue nearest the
+        mode's previous value: tracking by the nearest eigenvalue would have changed branch
+        here (two modes crossed, an avoided crossing narrower than the step was passed by
+        eigenvector character, or a pair met the real axis).
+    n_steps : Tensor, shape (n_points,), int64
+        Accepted continuation steps into each point (1: the neighbours matched directly; more:
+        the interval was refined; 0 at the anchor).
+    vectors : Tensor, shape (..., n_points, N, k), complex
+        Unit right eigenvectors of the tracked modes.
+    anchor : int
+        Index of the starting point.
+    rotor_states : tuple of str
+        The states summed into ``rotor_participation`` (empty without ``state_names``).
+    path : ModeTrack
+        Every accepted continuation point (sweep points and refinements) in the order of
+        ``points``: ``alpha`` the parameter, ``path`` (..., n_fine, k), ``mac`` of each step,
+        ``vectors`` at the last point.
+    """
+
+    points: Tensor
+    eigenvalue: Tensor
+    damping: Tensor
+    frequency_hz: Tensor
+    rotor_participation: Tensor | None
+    mac: Tensor
+    ambiguous: Tensor
+    crossed: Tensor
+    n_steps: Tensor
+    vectors: Tensor
+    anchor: int
+    rotor_states: tuple[str, ...]
+    path: ModeTrack
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """Leading batch shape ``(...)``."""
+        return self.eigenvalue.shape[:-2]
+
+    @property
+    def n_points(self) -> int:
+        """Number of sweep points."""
+        return self.points.shape[0]
+
+    def ambiguous_points(self) -> list[float]:
+        """The sweep parameters where any tracked mode of any batch element was flagged."""
+        flagged = self.ambiguous.reshape(-1, self.n_points, self.eigenvalue.shape[-1])
+        hit = flagged.any(dim=-1).any(dim=0)
+        return [float(p) for p in self.points[hit.to(self.points.device)].tolist()]
+
+
+def _sweep_points(points: Any, n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    if points is None:
+        return torch.arange(n, dtype=dtype, device=device)
+    try:
+        p = torch.as_tensor(np.asarray(points.detach().cpu() if isinstance(points, Tensor)
+                                       else points, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"points must be a 1-D sequence of numbers, got {points!r}") from None
+    if p.ndim != 1 or p.shape[0] != n:
+        raise ValueError(f"points must have shape (n_points,) = ({n},), got {tuple(p.shape)}")
+    if not bool(torch.isfinite(p).all()):
+        raise ValueError("points must be finite")
+    d = p[1:] - p[:-1]
+    if not (bool((d > 0).all()) or bool((d < 0).all())):
+        raise ValueError("points must be strictly increasing or strictly decreasing")
+    return p.to(dtype=dtype, device=device)
+
+
+def _sweep_matrices(matrices: Any, points: Any) -> tuple[Tensor, Tensor]:
+    """The sweep's matrices (..., n_points, N, N) and points (n_points,)."""
+    if callable(matrices) and not isinstance(matrices, Tensor):
+        if points is None:
+            raise ValueError("points must be given when matrices is a callable")
+        first = np.asarray(points.detach().cpu() if isinstance(points, Tensor) else points,
+                           dtype=float).reshape(-1)
+        if first.size < 2:
+            raise ValueError(f"points must hold at least 2 sweep points, got {first.size}")
+        mats: list[Tensor] = []
+        for p in first.tolist():
+            mats.append(_check_matrix(matrices(p), p, mats[0].shape if mats else None,
+                                      name="matrices"))
+        A = torch.stack(mats, dim=-3)
+    else:
+        if not isinstance(matrices, Tensor):
+            raise TypeError(f"matrices must be a torch.Tensor (..., n_points, N, N) or a "
+                            f"callable, got {type(matrices).__name__}")
+        if not matrices.is_floating_point():
+            raise TypeError(f"matrices must be a real floating tensor, got {matrices.dtype}")
+        if matrices.ndim < 3 or matrices.shape[-1] != matrices.shape[-2] or (
+                matrices.shape[-1] == 0):
+            raise ValueError(f"matrices must have shape (..., n_points, N, N) (square), got "
+                             f"{tuple(matrices.shape)}")
+        if matrices.shape[-3] < 2:
+            raise ValueError(f"matrices must hold at least 2 sweep points, got "
+                             f"{matrices.shape[-3]}")
+        if not bool(torch.isfinite(matrices).all()):
+            raise ValueError("matrices must be finite, got NaN or inf entries")
+        A = matrices.detach()
+    return A, _sweep_points(points, A.shape[-3], A.dtype, A.device)
+
+
+def _state_weights(state_scale: Tensor | str | None, V: Tensor) -> Tensor | None:
+    """The MAC weights (..., N, 1) of ``state_scale`` (V: the anchor's eigenvectors)."""
+    if state_scale is None:
+        return None
+    if isinstance(state_scale, str):
+        if state_scale != "equilibrate":
+            raise ValueError(f"state_scale must be 'equilibrate', a tensor (..., N) or None, "
+                             f"got {state_scale!r}")
+        rows = torch.linalg.vector_norm(V, dim=-1, keepdim=True)  # (..., N, 1)
+        return 1.0 / torch.clamp(rows, min=torch.finfo(rows.dtype).tiny)
+    d = torch.as_tensor(state_scale, device=V.device)
+    if d.is_complex() or not (d.is_floating_point() or d.dtype in (torch.int32, torch.int64)):
+        raise ValueError(f"state_scale must be real, got dtype {d.dtype}")
+    d = d.to(V.real.dtype)
+    if d.ndim < 1 or d.shape[-1] != V.shape[-1]:
+        raise ValueError(f"state_scale must have shape (..., N = {V.shape[-1]}), got "
+                         f"{tuple(d.shape)}")
+    if not bool((torch.isfinite(d) & (d > 0)).all()):
+        raise ValueError("state_scale must be finite and positive")
+    try:
+        return d.expand(*V.shape[:-1]).unsqueeze(-1)
+    except RuntimeError:
+        raise ValueError(f"state_scale has shape {tuple(d.shape)}, which does not broadcast "
+                         f"to the batch (..., N) = {tuple(V.shape[:-1])}") from None
+
+
+def _neighbour_mac(vec: Tensor, nb: Tensor) -> Tensor:
+    """MAC (..., n_points, k) of ``vec`` (..., n_points, N, k) with its points ``nb``."""
+    other = vec.index_select(-3, nb)
+    g = (other.conj() * vec).sum(dim=-2).abs() ** 2
+    return g / ((vec.abs() ** 2).sum(dim=-2) * (other.abs() ** 2).sum(dim=-2))
+
+
+def track_sweep(
+    matrices: Tensor | Callable[[float], Tensor],
+    points: Tensor | Sequence[float] | None = None,
+    start: Tensor | Sequence[Any] | None = None,
+    *,
+    matrix_fn: Callable[[float], Tensor] | None = None,
+    anchor: int = 0,
+    state_names: Sequence[str] | None = None,
+    rotor_states: Sequence[str] = ("delta", "omega"),
+    state_scale: Tensor | str | None = "equilibrate",
+    max_halvings: int = 10,
+    mac_min: float = 0.8,
+    margin: float = 0.1,
+    proximity_weight: float = 0.5,
+    symmetry_tol: float = 0.1,
+    grow: float = 1.5,
+) -> SweepTrack:
+    """Follow modes across the points of a sweep (operating points, e.g. wind speeds).
+
+    From the ``anchor`` point the continuation of :func:`track_modes` runs to the last point
+    and back to the first: each tracked mode is matched to the eigenvalue of the neighbouring
+    point with the largest ``MAC + proximity_weight * rho / (rho + d)`` (the modal assurance
+    criterion of the right eigenvectors, Allemang 2003, plus proximity to the secant
+    prediction). Neighbours are first matched directly (one batched eigen-decomposition of
+    all the points); where a match is ambiguous (chosen MAC below ``mac_min``, or another
+    candidate within ``margin`` of its score) the interval is refined by halving the step in
+    the sweep parameter, down to ``1 / 2**max_halvings`` of the interval. A match still
+    ambiguous there is accepted with the best assignment and flagged (``ambiguous``); that mode
+    then no longer holds the step back until the next point. Coalescing pairs follow the
+    convention of :func:`track_modes`.
+
+    Parameters
+    ----------
+    matrices : Tensor, shape (..., n_points, N, N), or callable
+        The state matrices at the sweep points (real float32/float64), or ``p (float) ->
+        Tensor (..., N, N)`` evaluated at ``points``.
+    points : Tensor or sequence, shape (n_points,), optional
+        The sweep parameter, strictly monotonic (default ``0, 1, ...`` for a tensor; required
+        for a callable).
+    start : Tensor or sequence, shape (..., k), optional
+        The modes to follow at ``points[anchor]``: integer indices into
+        ``torch.linalg.eigvals`` of that matrix (LAPACK order) or target eigenvalues (the
+        nearest is taken), as for :func:`track_modes`. Default: every mode (``k = N``).
+    matrix_fn : callable, optional
+        ``p -> Tensor (..., N, N)`` for the parameters between two points of a tensor
+        ``matrices`` (e.g. linearise the plant there). Default: the straight line between the
+        two neighbouring matrices (a homotopy that joins them; exact for ``A`` affine in
+        ``p``). Ignored for a callable ``matrices``.
+    anchor : int, default 0
+        Index of the point where ``start`` picks the modes (negative counts from the end).
+    state_names : sequence of str, optional
+        Names of the ``N`` states; with them the rotor participation is reported.
+    rotor_states : sequence of str, default ("delta", "omega")
+        The rotor states (matched exactly, else as ``"<device>.<state>"``: every machine of
+        a network model), whose participation factors are summed.
+    state_scale : "equilibrate", Tensor of shape (..., N), or None
+        Weights ``d`` of the states in the MAC, ``MAC(d * v_a, d * v_b)``, fixed over the
+        sweep. The MAC of raw state vectors depends on the states' units: in the study plant
+        the exciter voltage dominates every eigenvector and all MACs are near 1.
+        ``"equilibrate"`` (default): ``d_k = 1 / ||V_k,:||`` from the unit right eigenvectors
+        ``V`` at the anchor (every state row of ``diag(d) V`` of unit norm: the diagonal
+        scaling that brings ``V`` nearest to orthogonal within ``sqrt(N)``, van der Sluis
+        1969). None: raw state vectors (as :func:`track_modes`).
+    max_halvings : int, default 10
+        The deepest refinement of an interval.
+    mac_min, margin, proximity_weight, symmetry_tol, grow
+        As for :func:`track_modes`.
+
+    Returns
+    -------
+    SweepTrack
+        Per point: ``eigenvalue``, ``damping``, ``frequency_hz``, ``rotor_participation``,
+        ``mac`` with the neighbour, ``ambiguous`` and ``crossed`` flags, shape (..., n_points,
+        k); the complex/real dtype of the matrices.
+
+    Raises
+    ------
+    ValueError
+        Bad ``matrices`` (shape, non-finite), ``points`` (shape, not monotonic), ``start``,
+        ``anchor``, ``state_names``, ``rotor_states`` or options; each message names the
+        argument.
+    TypeError
+        ``matrices`` neither a real floating tensor nor a callable.
+
+    Examples
+    --------
+    >>> import torch
+    >>> def A(p):  # two oscillators whose frequencies cross at p = 1
+    ...     return torch.tensor([[-0.5, 1 + p, 0, 0], [-1 - p, -0.5, 0, 0],
+    ...                          [0, 0, -0.6, 3 - p], [0, 0, p - 3, -0.6]], dtype=torch.float64)
+    >>> tr = track_sweep(A, [0.0, 0.5, 1.5, 2.0], start=torch.tensor([-0.5 + 1j]))
+    >>> [round(complex(z).imag, 3) for z in tr.eigenvalue[:, 0]]  # not the nearest: 2.5 -> 1.5
+    [1.0, 1.5, 2.5, 3.0]
+    """
+    A, p = _sweep_matrices(matrices, points)
+    n_points, N = A.shape[-3], A.shape[-1]
+    anchor = integer(anchor, "anchor", -n_points, n_points - 1) % n_points
+    max_halvings = integer(max_halvings, "max_halvings", 0, 50)
+    if not 0.0 < mac_min < 1.0:
+        raise ValueError(f"mac_min must lie in (0, 1), got {mac_min!r}")
+    if not (grow > 1.0 and math.isfinite(grow)):
+        raise ValueError(f"grow must be a finite number > 1, got {grow!r}")
+    opt = _Options(mac_min=float(mac_min), margin=_check_positive("margin", margin),
+                   proximity_weight=_check_positive("proximity_weight", proximity_weight),
+                   symmetry_tol=_check_positive("symmetry_tol", symmetry_tol))
+    rows: list[int] = []
+    states: tuple[str, ...] = ()
+    if state_names is not None:
+        if isinstance(state_names, str) or not isinstance(state_names, Sequence) or not all(
+                isinstance(s, str) for s in state_names):
+            raise ValueError("state_names must be a sequence of str")
+        names = tuple(state_names)
+        if len(names) != N:
+            raise ValueError(f"state_names has {len(names)} names, but the matrices have N = "
+                             f"{N} states")
+        states = _match_states(names, rotor_states, "rotor_states")
+        rows = [names.index(s) for s in states]
+    pts = p.tolist()
+    between = matrix_fn if (matrix_fn is not None and not callable(matrices)) else (
+        matrices if callable(matrices) else None)
+    if between is not None and not callable(between):
+        raise ValueError(f"matrix_fn must be a callable p -> Tensor (..., N, N), got "
+                         f"{type(between).__name__}")
+
+    with torch.no_grad():
+        lam_all, V_all = torch.linalg.eig(A)  # one batched decomposition of every point
+        batch = A.shape[:-3]
+        if start is None:
+            idx0 = torch.arange(N, device=A.device).expand(*batch, N)
+        else:
+            idx0 = _start_indices(start, lam_all[..., anchor, :])
+        k = idx0.shape[-1]
+        opt = dataclasses.replace(opt, repeated=True,
+                                  scale=_state_weights(state_scale, V_all[..., anchor, :, :]))
+        cols: list[Tensor | None] = [None] * n_points
+        cols[anchor] = idx0
+        ambiguous = [torch.zeros(*batch, k, dtype=torch.bool, device=A.device)
+                     for _ in range(n_points)]
+        n_steps = [0] * n_points
+        fine: dict[int, tuple[list[float], list[Tensor], list[Tensor]]] = {}
+
+        def eig_between(i: int, j: int) -> Callable[[float], tuple[Tensor, Tensor]]:
+            def eig_at(a: float) -> tuple[Tensor, Tensor]:
+                if a == pts[j]:
+                    return lam_all[..., j, :], V_all[..., j, :, :]
+                if between is not None:
+                    M = _check_matrix(between(a), a, A.shape[:-3] + A.shape[-2:],
+                                      name="matrix_fn")
+                else:
+                    t = (a - pts[i]) / (pts[j] - pts[i])
+                    M = torch.lerp(A[..., i, :, :], A[..., j, :, :], t)
+                return torch.linalg.eig(M)
+
+            return eig_at
+
+        for forward in (True, False):  # anchor -> last point, then anchor -> first point
+            cursor = _Cursor(lam=torch.gather(lam_all[..., anchor, :], -1, idx0),
+                             vec=_take_columns(V_all[..., anchor, :, :], idx0))
+            for i in (range(anchor, n_points - 1) if forward else range(anchor, 0, -1)):
+                j = i + 1 if forward else i - 1
+                h = abs(pts[j] - pts[i])
+                leg = _walk(eig_between(i, j), pts[i], pts[j], cursor, opt, h,
+                            hmin=h / 2.0**max_halvings, hmax=h, grow=grow, strict=False)
+                cols[j] = leg.choice
+                ambiguous[j] = leg.ambiguous
+                n_steps[j] = len(leg.alphas)
+                fine[j] = (leg.alphas, leg.path, leg.macs)
+
+        col = torch.stack([c for c in cols if c is not None], dim=-2)  # (..., n_points, k)
+        eig = torch.gather(lam_all, -1, col)
+        vec = torch.gather(V_all, -1, col.unsqueeze(-2).expand(*batch, n_points, N, k))
+        nb = torch.tensor([i - 1 if i > anchor else (i + 1 if i < anchor else i)
+                           for i in range(n_points)], device=A.device)
+        mac = _neighbour_mac(vec if opt.scale is None else opt.scale.unsqueeze(-3) * vec, nb)
+        mac[..., anchor, :] = 1.0
+        # where a nearest-eigenvalue tracker on the points would have gone instead
+        prev = eig.index_select(-2, nb)  # (..., n_points, k)
+        near = (lam_all.unsqueeze(-2) - prev.unsqueeze(-1)).abs().argmin(dim=-1)
+        crossed = (torch.gather(lam_all, -1, near) - eig).abs() > _eigen_tol(lam_all)
+        rotor = None
+        if rows:
+            try:
+                left = torch.linalg.inv(V_all)
+            except RuntimeError as exc:  # torch.linalg.LinAlgError subclasses RuntimeError
+                raise ValueError("a matrix of the sweep is defective (singular eigenvector "
+                                 "matrix): participation factors are undefined") from exc
+            part = _participation(V_all, left)[..., rows, :].sum(dim=-2)
+            rotor = torch.gather(part, -1, col)
+        path = _fine_path(fine, anchor, n_points, pts, eig, vec)
+        ambiguous_t = torch.stack(ambiguous, dim=-2)
+    if bool(ambiguous_t.any()):
+        logger.warning("track_sweep: the match stayed ambiguous at the smallest step (1/%d of "
+                       "the interval) into the points %s", 2**max_halvings,
+                       [pts[i] for i in range(n_points) if bool(ambiguous_t[..., i, :].any())])
+    logger.debug("track_sweep: %d points, %d modes, %d continuation steps, batch %s",
+                 n_points, k, sum(n_steps), tuple(batch))
+    return SweepTrack(
+        points=p, eigenvalue=eig, damping=damping_ratio(eig),
+        frequency_hz=eig.imag.abs() / (2 * math.pi), rotor_participation=rotor, mac=mac,
+        ambiguous=ambiguous_t, crossed=crossed,
+        n_steps=torch.tensor(n_steps, dtype=torch.int64, device=A.device), vectors=vec,
+        anchor=anchor, rotor_states=states, path=path,
+    )
+
+
+def _fine_path(fine: dict[int, tuple[list[float], list[Tensor], list[Tensor]]], anchor: int,
+               n_points: int, pts: list[float], eig: Tensor, vec: Tensor) -> ModeTrack:
+    """The accepted continuation points of every interval, in the order of the points."""
+    alphas, path, macs = [pts[anchor]], [eig[..., anchor, :]], [
+        torch.ones(eig[..., anchor, :].shape, dtype=eig.real.dtype, device=eig.device)]
+    for j in range(anchor + 1, n_points):  # forwards: each interval in its own order
+        a, z, m = fine[j]
+        alphas += a
+        path += z
+        macs += m
+    for j in range(anchor - 1, -1, -1):  # backwards: prepend, reversed
+        a, z, m = fine[j]
+        alphas = a[::-1] + alphas
+        path = z[::-1] + path
+        macs = m[::-1] + macs
+    return ModeTrack(alpha=torch.tensor(alphas, dtype=eig.real.dtype, device=eig.device),
+                     path=torch.stack(path, dim=-2), vectors=vec[..., -1, :, :],
+                     mac=torch.stack(macs, dim=-2))
+
+
+@dataclass(frozen=True, eq=False)
+class SwingSweep:
+    """The swing mode followed across a sweep of operating points (:func:`track_swing_sweep`).
+
+    Attributes
+    ----------
+    points : Tensor, shape (n_points,), real
+        The sweep parameter.
+    eigenvalue : Tensor, shape (..., n_points), complex
+        The swing mode at each point: the tracked member with positive imaginary part, or,
+        where the pair is two real modes, the less damped (larger) one.
+    zeta : Tensor, shape (..., n_points), real
+    freq_hz : Tensor, shape (..., n_points), real
+    overdamped : Tensor, shape (..., n_points), bool
+        Both tracked members are real.
+    rotor_participation : Tensor, shape (..., n_points), real
+        The rotor states' share of ``eigenvalue``'s mode.
+    ambiguous : Tensor, shape (..., n_points), bool
+        Either member's match into the point stayed ambiguous (:class:`SweepTrack`).
+    branch_switch : Tensor, shape (..., n_points), bool
+        The per-point loop-gain continuation (:func:`track_swing_mode` at that operating point
+        alone, ``gain_track``) ends on another eigenvalue than this sweep continuation.
+    gain_track : SwingMode
+        :func:`track_swing_mode` at every point, batch ``(..., n_points)``.
+    track : SweepTrack
+        Both members followed across the sweep (``k = 2``).
+    """
+
+    points: Tensor
+    eigenvalue: Tensor
+    zeta: Tensor
+    freq_hz: Tensor
+    overdamped: Tensor
+    rotor_participation: Tensor
+    ambiguous: Tensor
+    branch_switch: Tensor
+    gain_track: SwingMode
+    track: SweepTrack
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """Leading batch shape ``(...)`` (without the sweep)."""
+        return self.eigenvalue.shape[:-1]
+
+    def describe(self, point: int, index: Index = None) -> str:
+        """One line for one point, e.g. ``"-8.11 ± j4.27 (ζ 0.88, 0.68 Hz, rotor 0.21)"``.
+
+        Parameters
+        ----------
+        point : int
+            Index into ``points``.
+        index : int or tuple of int or None
+            Which system of the batch; required unless the batch shape is ``()``.
+        """
+        idx = () if index is None else ((int(index),) if isinstance(index, (int, np.integer))
+                                        else tuple(index))
+        if len(idx) != len(self.batch_shape):
+            raise ValueError(f"index must select one system of the batch shape "
+                             f"{tuple(self.batch_shape)}, got index={index!r}")
+        n = self.points.shape[0]
+        point = integer(point, "point", -n, n - 1)
+        at = (*idx, point)
+        z = complex(self.eigenvalue[at].detach().cpu().to(torch.complex128))
+        rotor = float(self.rotor_participation[at])
+        if bool(self.overdamped[at]):
+            pair = self.track.eigenvalue[at].real.detach().cpu().double().sort(
+                descending=True).values.tolist()
+            text = f"overdamped: real modes {pair[0]:.2f}, {pair[1]:.2f} (rotor {rotor:.2f})"
+        else:
+            text = (f"{z.real:.2f} ± j{abs(z.imag):.2f} (ζ {float(self.zeta[at]):.2f}, "
+                    f"{float(self.freq_hz[at]):.2f} Hz, rotor {rotor:.2f})")
+        return text + (" [ambiguous]" if bool(self.ambiguous[at]) else "")
+
+
+def track_swing_sweep(
+    plant: LinearModel,
+    points: Tensor | Sequence[float],
+    *,
+    pss: Any = None,
+    tcsc: Any = None,
+    anchor: int = 0,
+    plant_at: Callable[[float], LinearModel] | None = None,
+    rotor_states: Sequence[str] = ("delta", "omega"),
+    **sweep_options: Any,
+) -> SwingSweep:
+    """The swing mode of the closed loop followed across a sweep of operating points.
+
+    At the ``anchor`` point the swing mode is the open-loop electromechanical mode followed
+    in loop gain to the closed loop (:func:`track_swing_mode`); from there both members of the
+    pair are followed across the closed-loop matrices of the sweep with :func:`track_sweep`,
+    so that neighbouring points report the same branch. :func:`track_swing_mode` is also run
+    at every point on its own (``gain_track``); ``branch_switch`` marks the points where the
+    two definitions disagree (the per-point loop-gain continuation passed another side of a
+    control mode there).
+
+    Parameters
+    ----------
+    plant : LinearModel
+        The open-loop linearisations at the sweep points, batch ``(..., n_points)`` (the sweep
+        on the last batch axis).
+    points : Tensor or sequence, shape (n_points,)
+        The sweep parameter (e.g. the wind speeds the plant was linearised at).
+    pss, tcsc : controller, optional
+        As for :func:`powersys.linear.close_loop`; their batch shapes broadcast with the
+        plant's to ``(..., n_points)``.
+    anchor : int, default 0
+        The point where the swing mode is identified by the loop-gain continuation; choose
+        one where the open-loop pick is unambiguous and the closed-loop mode is clearly
+        rotor-dominated.
+    plant_at : callable, optional
+        ``p -> LinearModel`` (batch ``(...)``) for the parameters between two points, used to
+        refine an ambiguous interval (e.g. ``lambda v: linearize(None, operating_point(case,
+        P=0.9, Vt=1.0, wind_speed=v))``). Default: the straight line between the neighbouring
+        closed-loop matrices.
+    rotor_states : sequence of str, default ("delta", "omega")
+        The rotor states whose participation is reported (and that pick the open-loop mode).
+    **sweep_options
+        Passed to :func:`track_sweep` (``max_halvings``, ``mac_min``, ...).
+
+    Returns
+    -------
+    SwingSweep
+        Batch shape ``(...)``, one value per point.
+
+    Raises
+    ------
+    TypeError
+        ``plant`` not a :class:`LinearModel`.
+    ValueError
+        The plant's last batch axis not ``len(points)``, or bad arguments of
+        :func:`track_sweep` (named).
+    """
+    if not isinstance(plant, LinearModel):
+        raise TypeError(f"plant must be a powersys.linear.LinearModel, got {type(plant).__name__}")
+    for key in ("start", "matrix_fn", "state_names", "anchor"):
+        if key in sweep_options:
+            raise ValueError(f"{key} is set by track_swing_sweep; use track_sweep directly")
+    n_points = len(points)
+    anchor = integer(anchor, "anchor", -n_points, n_points - 1) % n_points
+    if plant.A.ndim < 3 or plant.A.shape[-3] != n_points:
+        raise ValueError(f"plant must have the sweep on its last batch axis: points has "
+                         f"{n_points} entries, plant.A has shape {tuple(plant.A.shape)}")
+    with torch.no_grad():
+        loop = close_loop(plant, pss, tcsc)
+        A = loop.A.detach()
+        if A.shape[-3] != n_points:
+            raise ValueError(f"the controllers' batch shapes must broadcast with the plant's "
+                             f"to (..., n_points = {n_points}); the closed loop has "
+                             f"{tuple(A.shape[:-2])}")
+        gain = track_swing_mode(plant, pss=pss, tcsc=tcsc, em_states=rotor_states)
+        start = gain.path.eigenvalue.expand(*A.shape[:-2], 2).select(-2, anchor)
+        fn = None if plant_at is None else (
+            lambda p: close_loop(plant_at(p), pss, tcsc).A.detach())
+        track = track_sweep(A, points, start, matrix_fn=fn, anchor=anchor,
+                            state_names=loop.state_names, rotor_states=rotor_states,
+                            **sweep_options)
+    end = track.eigenvalue  # (..., n_points, 2)
+    tol = math.sqrt(torch.finfo(end.real.dtype).eps) * torch.clamp(
+        end.abs().amax(dim=-1), min=1.0)
+    overdamped = (end.imag.abs() <= tol.unsqueeze(-1)).all(dim=-1)
+    upper = torch.where(end[..., 0].imag >= end[..., 1].imag, 0, 1)
+    larger = torch.where(end[..., 0].real >= end[..., 1].real, 0, 1)
+    member = torch.where(overdamped, larger, upper).unsqueeze(-1)
+    eig = torch.gather(end, -1, member).squeeze(-1)
+    eig = torch.where(overdamped, torch.complex(eig.real, torch.zeros_like(eig.real)), eig)
+    rotor = torch.gather(track.rotor_participation, -1, member).squeeze(-1)
+    switch = (gain.eigenvalue.expand(eig.shape) - eig).abs() > tol
+    return SwingSweep(
+        points=track.points, eigenvalue=eig, zeta=damping_ratio(eig.unsqueeze(-1)).squeeze(-1),
+        freq_hz=eig.imag.abs() / (2 * math.pi), overdamped=overdamped, rotor_participation=rotor,
+        ambiguous=track.ambiguous.any(dim=-1), branch_switch=switch, gain_track=gain,
+        track=track,
     )
 
 
