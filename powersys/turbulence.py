@@ -13,8 +13,9 @@ spectral density (IEC 61400-1 ed. 3 (2005) and ed. 4 (2019), §6.3 and the infor
 so ``L_u = 340.2 m`` for the Kaimal spectrum above 60 m. The Kaimal spectrum holds exactly
 ``σ²`` over ``0 <= f < ∞``; the von Kármán form with its customary 70.8 holds ``0.99986 σ²``
 (the exact constant would be 70.78). The von Kármán scale ``3.5 Λ_1`` (the isotropic model of
-IEC 61400-1 ed. 2, 1999) makes the two spectra equal in the inertial subrange (``f^(-5/3)``: the
-matching factor is 3.47 Λ_1). The normal turbulence model (NTM) of the standard gives the
+IEC 61400-1 ed. 2, 1999, whose ``Λ_1`` was smaller above 30 m; the ed. 3/4 ``Λ_1`` serves both
+spectra here) makes the two spectra equal in the inertial subrange (``f^(-5/3)``: the matching
+factor is 3.47 Λ_1). The normal turbulence model (NTM) of the standard gives the
 standard deviation from the reference intensity of the turbine class: ``σ_1 = I_ref (0.75 V_hub
 + 5.6)`` (:func:`ntm_sigma`, :data:`TURBULENCE_CLASSES`).
 
