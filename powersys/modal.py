@@ -19,6 +19,9 @@ Conventions (see ``docs/modal.md``):
 :func:`label_modes` names each mode (swing / washout / farm / exciter-control / other) from its
 participation; the swing mode itself is best given by continuation from the open loop
 (:func:`powersys.tracking.track_swing_mode`), not by the largest participation.
+:func:`rotor_modes` lists every mode with a rotor (δ + ω) participation of at least 0.1, says
+whether any is a dominant swing mode (rotor share above 0.5), and gives ζ_min over all
+oscillatory modes and over the electromechanical band.
 
 Everything is pure torch and differentiable where it makes sense: :func:`damping_ratio` and
 :func:`min_damping` are meant for objectives; ``ModalResult.em_damping`` keeps the autograd graph

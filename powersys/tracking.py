@@ -11,6 +11,10 @@ Kundur 1994, section 12.5; Rogers 2000, chapter 2).
   steps, matching modes by the modal assurance criterion (MAC, Allemang 2003) of their right
   eigenvectors plus proximity, with an explicit rule where a complex pair meets the real axis.
 - :func:`track_swing_mode` applies it to ``A(alpha) = closed_loop_matrix(plant with alpha B)``.
+- :func:`track_sweep` follows modes across the points of a sweep (operating points, e.g. wind
+  speeds) with the same matching, refining ambiguous intervals and flagging what stays
+  ambiguous; :func:`track_swing_sweep` continues the swing mode of one operating point across
+  the sweep, so that neighbouring points report the same branch.
 - :func:`residues` / :func:`residue_angle`: the modal residues ``R = C v w B`` and the phase a
   damping controller must supply (Kundur 1994, section 12.5; Rogers 2000).
 - :func:`plot_root_locus`, :func:`plot_mode_loci`: matplotlib figures (object-oriented, Agg-safe).
@@ -794,36 +798,35 @@ class SweepTrack:
         return [float(p) for p in self.points[hit.to(self.points.device)].tolist()]
 
 
-def _sweep_points(points: Any, n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
-    if points is None:
-        return torch.arange(n, dtype=dtype, device=device)
+def _sweep_points(points: Any, n: int | None) -> Tensor:
+    """``points`` as a float64 CPU tensor (n_points,), checked (``n``: the expected length)."""
     try:
         p = torch.as_tensor(np.asarray(points.detach().cpu() if isinstance(points, Tensor)
                                        else points, dtype=float))
     except (TypeError, ValueError):
         raise ValueError(f"points must be a 1-D sequence of numbers, got {points!r}") from None
-    if p.ndim != 1 or p.shape[0] != n:
-        raise ValueError(f"points must have shape (n_points,) = ({n},), got {tuple(p.shape)}")
+    if p.ndim != 1 or (n is not None and p.shape[0] != n):
+        want = "(n_points,)" if n is None else f"(n_points,) = ({n},)"
+        raise ValueError(f"points must have shape {want}, got {tuple(p.shape)}")
+    if p.shape[0] < 2:
+        raise ValueError(f"points must hold at least 2 sweep points, got {p.shape[0]}")
     if not bool(torch.isfinite(p).all()):
         raise ValueError("points must be finite")
     d = p[1:] - p[:-1]
     if not (bool((d > 0).all()) or bool((d < 0).all())):
         raise ValueError("points must be strictly increasing or strictly decreasing")
-    return p.to(dtype=dtype, device=device)
+    return p
 
 
 def _sweep_matrices(matrices: Any, points: Any) -> tuple[Tensor, Tensor]:
-    """The sweep's matrices (..., n_points, N, N) and points (n_points,)."""
+    """The sweep's matrices (..., n_points, N, N) and points (n_points,) in their dtype."""
     if callable(matrices) and not isinstance(matrices, Tensor):
         if points is None:
             raise ValueError("points must be given when matrices is a callable")
-        first = np.asarray(points.detach().cpu() if isinstance(points, Tensor) else points,
-                           dtype=float).reshape(-1)
-        if first.size < 2:
-            raise ValueError(f"points must hold at least 2 sweep points, got {first.size}")
+        p = _sweep_points(points, None)
         mats: list[Tensor] = []
-        for p in first.tolist():
-            mats.append(_check_matrix(matrices(p), p, mats[0].shape if mats else None,
+        for x in p.tolist():
+            mats.append(_check_matrix(matrices(x), x, mats[0].shape if mats else None,
                                       name="matrices"))
         A = torch.stack(mats, dim=-3)
     else:
@@ -842,7 +845,9 @@ def _sweep_matrices(matrices: Any, points: Any) -> tuple[Tensor, Tensor]:
         if not bool(torch.isfinite(matrices).all()):
             raise ValueError("matrices must be finite, got NaN or inf entries")
         A = matrices.detach()
-    return A, _sweep_points(points, A.shape[-3], A.dtype, A.device)
+        n = A.shape[-3]
+        p = torch.arange(n, dtype=torch.float64) if points is None else _sweep_points(points, n)
+    return A, p.to(dtype=A.dtype, device=A.device)
 
 
 def _state_weights(state_scale: Tensor | str | None, V: Tensor) -> Tensor | None:
