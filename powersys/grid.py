@@ -44,7 +44,7 @@ import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
@@ -183,6 +183,29 @@ class _LinearNetwork:
 
     J: Tensor  # (..., 4 n_bus^2), the (2n, 2n) matrix row-major
     b: Tensor  # (..., 2 n_bus)
+    reduction: _Reduction | None = None  # the passive buses eliminated (None: solve it whole)
+
+
+@dataclass
+class _Reduction:
+    """The network equations with the passive buses eliminated once (a Schur complement).
+
+    A bus is passive when no block of its rows or columns changes between evaluations: no load,
+    farm, TCSC end, salient machine or fault at it (:attr:`GridModel._active_buses`). With ``a``
+    the active and ``p`` the passive rows of ``J v = b``, ``J_ap``, ``J_pa`` and ``J_pp`` are
+    the static matrix's, so ``(J_aa - C) v_a = b_a - M b_p`` and ``v_p = N b_p - K v_a`` with
+    the constants ``N = J_pp^-1``, ``K = N J_pa``, ``M = J_ap N``, ``C = J_ap K``: one solve of
+    the active rows per evaluation instead of all of them (Kron's reduction, generalised to
+    keep the eliminated voltages; Kundur 1994 §12.1)."""
+
+    aa: Tensor  # flat positions (4 n_a^2,) of the active block in the (2n, 2n) matrix
+    act: Tensor  # rows (2 n_a,) of the active buses
+    pas: Tensor  # rows (2 n_p,) of the passive buses
+    order: Tensor  # positions (2n,) that put cat(v_a, v_p) back in bus order
+    C: Tensor  # (..., 2 n_a, 2 n_a)
+    M_T: Tensor  # M transposed (..., 2 n_p, 2 n_a), contiguous (as are N_T and K_T)
+    N_T: Tensor  # (..., 2 n_p, 2 n_p)
+    K_T: Tensor  # (..., 2 n_a, 2 n_p)
 
 
 @dataclass
@@ -203,7 +226,19 @@ class _Stator:
     resistive: bool  # any R_a != 0
     blocks: tuple[Tensor, Tensor]  # positions and mask of the members' diagonal 2x2 blocks
     rows: Tensor  # positions (2 n,) of the members' buses in the real voltage vector
-    row_mask: Tensor | None  # zero at rows of infinite buses (None: no member at one)
+    # the source T^T Z^-1 E = sin δ (E_d P_d + E_q P_q) + cos δ (E_d Q_d + E_q Q_q), per member
+    # (n, 2) with the rows of infinite buses zeroed: P_d = (a, c), Q_d = (c, -a), P_q = (b, a),
+    # Q_q = (a, -b) (system base)
+    src_Pd: Tensor
+    src_Qd: Tensor
+    src_Pq: Tensor
+    src_Qq: Tensor
+    # the salient admittance T^T Z^-1 T = base + sin 2δ H_s + cos 2δ H_c, per member (n, 4)
+    # entries 00, 01, 10, 11, masked like ``blocks``: base = (a_s, k, -k, a_s),
+    # H_s = h (1, 0, 0, -1), H_c = h (0, -1, -1, 0)
+    adm_base: Tensor
+    adm_Hs: Tensor
+    adm_Hc: Tensor
 
 
 class _StatorTerms(NamedTuple):
@@ -558,7 +593,7 @@ class GridModel:
         out, off = [], 0
         for grp in self._groups:
             block = x[..., off:off + grp.n_states].unflatten(-1, (len(grp.state_kinds), grp.n))
-            out.append({k: block[..., i, :] for i, k in enumerate(grp.state_kinds)})
+            out.append(dict(zip(grp.state_kinds, block.unbind(-2), strict=True)))
             off += grp.n_states
         if self.farm_group is not None:
             out.append(x[..., off:off + self.farm_group.n_states])
@@ -626,7 +661,6 @@ class GridModel:
         self._diag_blocks = self._block_positions(all_buses, all_buses)
         self._load_blocks = self._block_positions(self.load_bus, self.load_bus)
         f, t = self.br_from[self.tcsc_branch], self.br_to[self.tcsc_branch]
-        self._tcsc_blocks = self._block_positions(torch.cat([f, f, t, t]), torch.cat([f, t, f, t]))
         self._prepare_tcsc_stamps()
         self._free_rows = (~fixed).to(self.dtype).repeat_interleave(2)  # (2n,)
         v_fixed = torch.zeros(self.n_bus, 2, dtype=self.dtype, device=self.device)
@@ -647,6 +681,17 @@ class GridModel:
         self._load_exponents = tuple(
             (k, col) for k, col in ((1, 1), (0, 2))
             if bool((self.load_pmix[:, col] != 0).any() or (self.load_qmix[:, col] != 0).any()))
+        # the buses whose blocks of the network matrix change between evaluations (without a
+        # fault); the others are eliminated once per branch status and fault (_reduction)
+        active = torch.zeros(self.n_bus, dtype=torch.bool, device=self.device)
+        for buses in (self.load_bus, self.farm_bus, self.br_from[self.tcsc_branch],
+                      self.br_to[self.tcsc_branch]):
+            active[buses] = True
+        for st, members in zip(self._stators, self.machine_members, strict=True):
+            if st.salient:
+                active[self.gen_bus[members]] = True
+        self._active_buses = active
+        self._reductions: dict[tuple[int, int], tuple[Any, Any, _Reduction | None]] = {}
 
     def _prepare_tcsc_stamps(self) -> None:
         """Constants of the TCSC branches' π admittances: each of the four entries ``ff, ft,
@@ -662,20 +707,44 @@ class GridModel:
         self._tcsc_cb = torch.cat([zero, -sn, sn, zero])
         self._tcsc_db = torch.cat([inv2, -cs, -cs, one])
         self._tcsc_eb = torch.cat([half_b * inv2, zero, zero, half_b])
+        # the same in the real matrix: per TCSC its blocks ff, ft, tf, tt, each with the
+        # entries 00, 01, 10, 11 ([[g, -b], [b, g]]), as g_s K_g + b_s K_b + E (n_tcsc, 16)
+        f, t = self.br_from[k], self.br_to[k]
+        positions, mask = self._block_positions(torch.stack((f, f, t, t), -1).flatten(),
+                                                torch.stack((f, t, f, t), -1).flatten())
+        mask = mask.reshape(-1, 16)
+
+        def entries(cg: Tensor, cb: Tensor) -> Tensor:  # g = cg, b = cb per block -> (n, 16)
+            cg, cb = cg.reshape(4, -1).mT, cb.reshape(4, -1).mT  # (n_tcsc, 4 blocks)
+            return torch.stack((cg, -cb, cb, cg), -1).flatten(-2) * mask
+
+        self._tcsc_positions = positions
+        self._tcsc_Kg = entries(self._tcsc_cg, self._tcsc_cb)
+        self._tcsc_Kb = entries(self._tcsc_dg, self._tcsc_db)
+        self._tcsc_E = entries(torch.zeros_like(self._tcsc_eb), self._tcsc_eb)
+        self._tcsc_lossless = bool((self._tcsc_r == 0).all())
 
     def _stator(self, grp, members: Tensor) -> _Stator:
         Ra, Xd, Xq = grp.impedance()
         det = Ra * Ra + Xd * Xq
         a, b, c = Ra / det, Xq / det, -Xd / det
         scale = self.gen_scale[members]
-        h = (b + c) / 2 * scale
+        a_s, b_s, c_s = a * scale, b * scale, c * scale
+        h, k = (b + c) / 2 * scale, (b - c) / 2 * scale
         buses = self.gen_bus[members]
         rows = self._row_positions(buses)
-        free = self._free_rows[rows]
-        return _Stator(a, b, c, a * scale, b * scale, c * scale, h, (b - c) / 2 * scale,
-                       bool((h != 0).any()), bool((Ra != 0).any()),
-                       self._block_positions(buses, buses), rows,
-                       None if bool((free == 1).all()) else free)
+        free = self._free_rows[rows].reshape(-1, 2)  # (n, 2): 0 at an infinite bus's rows
+        blocks = self._block_positions(buses, buses)
+        mask = blocks[1].reshape(-1, 4)
+        zero = torch.zeros_like(h)
+        return _Stator(
+            a, b, c, a_s, b_s, c_s, h, k, bool((h != 0).any()), bool((Ra != 0).any()),
+            blocks, rows,
+            torch.stack((a_s, c_s), -1) * free, torch.stack((c_s, -a_s), -1) * free,
+            torch.stack((b_s, a_s), -1) * free, torch.stack((a_s, -b_s), -1) * free,
+            torch.stack((a_s, k, -k, a_s), -1) * mask,
+            torch.stack((h, zero, zero, -h), -1) * mask,
+            torch.stack((zero, -h, -h, zero), -1) * mask)
 
     def _row_positions(self, buses: Tensor) -> Tensor:
         """Positions (2 m,) of the buses' real and imaginary parts in the real voltage vector."""
@@ -813,8 +882,8 @@ class GridModel:
             values.append(self._entries(*self._load_impedance(op, load_scale),
                                         self._load_blocks[1]))
         if self.tcscs:
-            positions.append(self._tcsc_blocks[0])
-            values.append(self._entries(*self._tcsc_stamps(X_tcsc, status), self._tcsc_blocks[1]))
+            positions.append(self._tcsc_positions)
+            values.append(self._tcsc_entries(X_tcsc, status))
         if fault is not None:
             g, b = (fault.real, fault.imag) if fault.is_complex() else (fault[..., 0],
                                                                         fault[..., 1])
@@ -832,7 +901,38 @@ class GridModel:
         if currents:  # (their rows at infinite buses zeroed by the callers)
             b = b.index_add(-1, self._joined([r for r, _ in sources]),
                             _cat(_expanded(currents, batch)))
-        return _LinearNetwork(L, b)
+        reduction = None if torch.compiler.is_compiling() else self._reduction(status, fault)
+        return _LinearNetwork(L, b, reduction)
+
+    def _reduction(self, status: Tensor | None, fault: Tensor | None) -> _Reduction | None:
+        """The :class:`_Reduction` of the network in force (cached for the last few ``status``
+        and ``fault`` objects, which a simulation keeps between its events); None where every
+        bus is active."""
+        key = (id(status), id(fault))
+        hit = self._reductions.get(key)
+        if hit is not None and hit[0] is status and hit[1] is fault:
+            return hit[2]
+        active = self._active_buses
+        if fault is not None:
+            size = fault.abs() if fault.is_complex() else fault.abs().sum(-1)
+            active = active | (size.reshape(-1, self.n_bus) != 0).any(0)
+        reduction = None
+        if not bool(active.all()):
+            n2 = 2 * self.n_bus
+            rows = torch.arange(n2, device=self.device)
+            act, pas = rows[active.repeat_interleave(2)], rows[~active.repeat_interleave(2)]
+            L = self.static_matrix(status).unflatten(-1, (n2, n2))
+            L_ap, L_pa = L[..., act, :][..., pas], L[..., pas, :][..., act]
+            N = torch.linalg.inv(L[..., pas, :][..., pas])
+            K = N @ L_pa
+            reduction = _Reduction(
+                aa=(act[:, None] * n2 + act[None, :]).flatten(), act=act, pas=pas,
+                order=torch.argsort(torch.cat((act, pas))), C=L_ap @ K,
+                M_T=(L_ap @ N).mT.contiguous(), N_T=N.mT.contiguous(), K_T=K.mT.contiguous())
+        if len(self._reductions) >= 8:
+            self._reductions.clear()
+        self._reductions[key] = (status, fault, reduction)
+        return reduction
 
     def _joined(self, indices: Sequence[Tensor]) -> Tensor:
         """``torch.cat(indices)`` of the model's constant index tensors, cached by identity."""
@@ -856,6 +956,24 @@ class GridModel:
         g = (gs * self._tcsc_cg + bs * self._tcsc_dg) * st
         b = (gs * self._tcsc_cb + bs * self._tcsc_db + self._tcsc_eb) * st
         return g, b
+
+    def _tcsc_entries(self, X_tcsc: Tensor | None, status: Tensor | None) -> Tensor:
+        """The TCSC branches' π admittances in the real matrix, (..., 16 n_tcsc) in the order
+        of ``_tcsc_positions``: ``g_s K_g + b_s K_b + E`` for the series admittance
+        ``g_s + j b_s = 1 / (r + j (x - X))`` (``-1 / (x - X)`` times ``j`` where lossless),
+        times the branch status."""
+        k = self.tcsc_branch
+        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
+        x = self._tcsc_x - X
+        if self._tcsc_lossless:
+            e = torch.addcmul(self._tcsc_E, (-1.0 / x)[..., None], self._tcsc_Kb)
+        else:
+            inv = 1.0 / torch.addcmul(self._tcsc_r * self._tcsc_r, x, x)
+            e = torch.addcmul(torch.addcmul(self._tcsc_E, (self._tcsc_r * inv)[..., None],
+                                            self._tcsc_Kg),
+                              (-x * inv)[..., None], self._tcsc_Kb)
+        st = self.br_status[k] if status is None else status[..., k]
+        return (e * st[..., None]).flatten(-2)
 
     def _block_positions(self, rows: Tensor, cols: Tensor) -> tuple[Tensor, Tensor]:
         """Flat positions (4 m,) of the 2x2 blocks at ``(rows, cols)`` in the (2n, 2n) real
@@ -914,20 +1032,21 @@ class GridModel:
         delta = s["delta"]
         Ed, Eq = grp.emf(s, efd)
         sn, cs = torch.sin(delta), torch.cos(delta)
+        Eq1 = Eq[..., None]
         if grp.d_axis_emf:
-            zd, zq = st.a_s * Ed + st.b_s * Eq, st.c_s * Ed + st.a_s * Eq  # Z^-1 E
+            Ed1 = Ed[..., None]
+            p = torch.addcmul(Ed1 * st.src_Pd, Eq1, st.src_Pq)
+            q = torch.addcmul(Ed1 * st.src_Qd, Eq1, st.src_Qq)
         else:
             Ed = None
-            zd, zq = st.b_s * Eq, st.a_s * Eq
-        src = torch.stack((sn * zd + cs * zq, sn * zq - cs * zd), -1).flatten(-2)
-        if st.row_mask is not None:
-            src = src * st.row_mask
+            p, q = Eq1 * st.src_Pq, Eq1 * st.src_Qq
+        src = torch.addcmul(sn[..., None] * p, cs[..., None], q).flatten(-2)
         entries = None
         if st.salient:
-            s2, c2 = 2.0 * sn * cs, cs * cs - sn * sn  # sin 2δ, cos 2δ
-            hs, hc = st.h * s2, st.h * c2
-            entries = torch.stack((st.a_s + hs, st.k - hc, -st.k - hc, st.a_s - hs), -1)
-            entries = entries.flatten(-2) * st.blocks[1]
+            two_delta = 2.0 * delta
+            entries = torch.addcmul(
+                torch.addcmul(st.adm_base, torch.sin(two_delta)[..., None], st.adm_Hs),
+                torch.cos(two_delta)[..., None], st.adm_Hc).flatten(-2)
         return _StatorTerms(sn, cs, Ed, Eq, src, entries)
 
     def _with_injections(self, v: Tensor, net: _LinearNetwork, injections) -> _LinearNetwork:
@@ -952,19 +1071,29 @@ class GridModel:
             -1, self._joined(blocks), _cat(_expanded(entries, batch)))
         b = net.b.expand(*batch, net.b.shape[-1]).index_add(
             -1, self._joined(rows), _cat(_expanded(rhs, batch)))
-        return _LinearNetwork(J, b)
+        return _LinearNetwork(J, b, net.reduction)
 
     def _solve(self, net: _LinearNetwork, detach_matrix: bool = False) -> Tensor:
-        """The bus voltages (..., n_bus, 2) of ``net``: LAPACK's LU eagerly; inside
-        ``torch.compile`` the unrolled block elimination :func:`_block_solve`, which the
-        compiler fuses with the rest of the step (LAPACK is a call per batch element there)."""
+        """The bus voltages (..., n_bus, 2) of ``net``: LAPACK's LU eagerly, of the active
+        buses' rows only where ``net`` has a :class:`_Reduction`; inside ``torch.compile`` the
+        unrolled block elimination :func:`_block_solve` of every row, which the compiler fuses
+        with the rest of the step (LAPACK is a call per batch element there)."""
         n, n2 = self.n_bus, 2 * self.n_bus
         J = net.J.detach() if detach_matrix else net.J
         if torch.compiler.is_compiling():
             blocks = J.unflatten(-1, (n, 2, n, 2)).transpose(-3, -2)  # (..., n, n, 2, 2)
             return _block_solve(blocks, net.b.unflatten(-1, (n, 2)))
-        return torch.linalg.solve(J.unflatten(-1, (n2, n2)), net.b[..., None])[..., 0].unflatten(
-            -1, (n, 2))
+        red = net.reduction
+        if red is None:
+            return torch.linalg.solve(J.unflatten(-1, (n2, n2)), net.b[..., None])[..., 0].unflatten(
+                -1, (n, 2))
+        na2 = red.act.shape[0]
+        b_p = net.b.index_select(-1, red.pas)  # row vectors: the constants' products are mm
+        rhs = net.b.index_select(-1, red.act) - b_p @ red.M_T
+        v_a = torch.linalg.solve(J.index_select(-1, red.aa).unflatten(-1, (na2, na2)) - red.C,
+                                 rhs[..., None])[..., 0]
+        v_p = b_p @ red.N_T - v_a @ red.K_T
+        return torch.cat((v_a, v_p), -1).index_select(-1, red.order).unflatten(-1, (n, 2))
 
     @staticmethod
     def _residual(v: Tensor, net: _LinearNetwork) -> Tensor:
@@ -1007,7 +1136,7 @@ class GridModel:
                 if bool(done.all()):
                     break
                 # the residual form (iterative refinement) reaches the rounding floor
-                step = self._solve(_LinearNetwork(lin.J, F.flatten(-2)))
+                step = self._solve(_LinearNetwork(lin.J, F.flatten(-2), lin.reduction))
                 v = torch.where(done[..., None, None], v, v - step)
             if not bool(done.all()):
                 worst = float(F.abs().nan_to_num(math.inf).amax())
@@ -1018,8 +1147,8 @@ class GridModel:
                         f"element(s) (largest mismatch {worst:.3g} pu): a voltage collapse?")
                 v = torch.where(done[..., None, None], v, v0.detach().expand_as(v))
         lin = self._with_injections(v, net, injections)
-        step = self._solve(_LinearNetwork(lin.J, self._residual(v, lin).flatten(-2)),
-                           detach_matrix=True)
+        step = self._solve(_LinearNetwork(lin.J, self._residual(v, lin).flatten(-2),
+                                          lin.reduction), detach_matrix=True)
         v = v - step
         if on_failure == "flag":
             v = torch.where(done[..., None, None], v, v0.expand_as(v))
@@ -1130,10 +1259,12 @@ class GridModel:
         for grp, st, sel, s, (sn, cs, Ed, Eq, _, _) in zip(
                 self.machines, self._stators, self._machine_sel, m_states, stator, strict=True):
             vr, vi = _take(Vg, sel, -2).unbind(-1)
-            vd, vq = sn * vr - cs * vi, cs * vr + sn * vi
+            vd = torch.addcmul(sn * vr, cs, vi, value=-1.0)
+            vq = torch.addcmul(cs * vr, sn, vi)
             ed, eq = (-vd if Ed is None else Ed - vd), Eq - vq
-            Id, Iq = st.a * ed + st.b * eq, st.c * ed + st.a * eq  # Z^-1 (E - v_dq)
-            Pe = vd * Id + vq * Iq
+            Id = torch.addcmul(st.a * ed, st.b, eq)  # Z^-1 (E - v_dq)
+            Iq = torch.addcmul(st.c * ed, st.a, eq)
+            Pe = torch.addcmul(vd * Id, vq, Iq)
             te = Pe + grp.Ra * (Id * Id + Iq * Iq) if st.resistive else Pe
             r = grp.rotor_rates(s, _take(torque, sel), te, self.omega_b, ref)
             r.update(grp.electrical_rates(s, Id, Iq, _take(efd, sel)))
