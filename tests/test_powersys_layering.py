@@ -72,7 +72,7 @@ def test_no_import_cycle_in_powersys():
 LAYERS = (
     {"params", "network", "wind", "scig", "operating", "plant", "controllers", "equilibrium",
      "simulate", "metrics", "system", "ybus", "loadflow", "devices", "machines", "governors",
-     "facts", "farms", "signals", "grid", "transient", "cases"},
+     "facts", "farms", "signals", "grid", "transient", "cases", "turbulence"},
     {"linear", "modal", "modeshapes", "tracking", "stability", "objectives", "costs", "kundur"},
     {"design", "ga", "tuning", "training"},
 )
