@@ -453,3 +453,43 @@ def test_block_elimination_solves_the_network_as_lapack_does(case):
     lapack = torch.linalg.solve(net.J.unflatten(-1, (2 * n, 2 * n)), b.flatten(-2)[..., None])
     mine = _block_solve(net.J.unflatten(-1, (n, 2, n, 2)).transpose(-3, -2), b)
     assert torch.allclose(mine.flatten(-2), lapack[..., 0], rtol=1e-10, atol=1e-13)
+
+
+@pytest.mark.parametrize("setting", ["plain", "faulted", "tcsc_faulted"])
+def test_passive_bus_elimination_equals_the_solve_of_every_row(setting):
+    """The simulator's solve of the active buses' rows with the passive ones eliminated
+    (``grid._Reduction``: a Schur complement prepared once per branch status and fault) gives
+    the solution of the whole (2n x 2n) system to rounding: the two-area network at perturbed
+    states (its loads' buses active), with a bolted fault at bus 8 (bus 8 active), and with a
+    TCSC on a tie circuit (its ends active), batched over load levels."""
+    system = two_area(exciter="exst1")
+    if setting == "tcsc_faulted":
+        system = replace(system, tcscs=(ps.system.TCSCDevice("TCSC", "L7-8a", X0=0.03),))
+    model = GridModel(system)
+    scale = torch.linspace(0.95, 1.05, 4, dtype=torch.float64)[:, None].expand(4, 2)
+    op = model.operating_point(model.power_flow(load_scale=scale))
+    fault = None
+    if setting != "plain":
+        fault = torch.zeros(model.n_bus, 2, dtype=torch.float64)
+        fault[model.system.bus_index("8"), 1] = -1e4
+    gen = torch.Generator().manual_seed(5)
+    x = op.x0 + 0.2 * torch.randn(op.x0.shape, dtype=torch.float64, generator=gen)
+    groups, _ = model.unpack(x, op.delta_ref)
+    terms = [model._stator_terms(st, grp, s, op.efd)
+             for st, grp, s in zip(model._stators, model.machines, groups[:len(model.machines)],
+                                   strict=True)]
+    X_tcsc = None if setting != "tcsc_faulted" else torch.full((4, 1), 0.05, dtype=torch.float64)
+    net = model._linear_network(None, fault, op, None, X_tcsc, [],
+                                [(st.rows, t.source) for st, t in zip(model._stators, terms,
+                                                                       strict=True)])
+    active = {"plain": {"7", "9"}, "faulted": {"7", "8", "9"},
+              "tcsc_faulted": {"7", "8", "9"}}[setting]
+    assert net.reduction is not None
+    assert net.reduction.act.numel() == 2 * len(active)
+    assert set(model.system.buses[i].name for i in (net.reduction.act[::2] // 2).tolist()) == active
+    n2 = 2 * model.n_bus
+    whole = torch.linalg.solve(net.J.unflatten(-1, (n2, n2)), net.b[..., None])[..., 0]
+    reduced = model._solve(net).flatten(-2)
+    assert torch.allclose(reduced, whole, rtol=1e-12, atol=1e-12 * float(whole.abs().max()))
+    full = type(net)(net.J, net.b)  # without the reduction: the plain LAPACK path
+    assert torch.equal(model._solve(full).flatten(-2), whole)
