@@ -43,7 +43,13 @@ class StudyConfig:
     dt: float = 0.005  #: RK4 step of the evaluation runs [s]
     cct_upper: float = 1.0  #: longest fault tried by the critical-clearing-time search [s]
     cct_tol: float = 1e-3  #: bracket width of the critical clearing time [s]
-    cct_t_after: float = 3.0  #: horizon after clearing that decides loss of synchronism [s]
+    #: horizon after clearing that decides loss of synchronism [s] (10 s: the PSS rows lose
+    #: synchronism after several swings, up to 6 s after clearing; a 3-s window overstated
+    #: their CCTs by up to 4 ms)
+    cct_t_after: float = 10.0
+    #: the CCT is searched again over ``cct_t_after + cct_t_check`` from the same runs and
+    #: reported beside it (``horizon_converged`` where the two agree within ``cct_tol``) [s]
+    cct_t_check: float = 5.0
     # tuning
     damping_kappa: float = 100.0  #: sharpness of the soft-min damping (powersys.costs)
     cpss_zeta: float = 0.2  #: damping target of phase_compensation_cpss (its lead times only)
@@ -95,7 +101,7 @@ class StudyConfig:
         budgets, short horizons."""
         return replace(cls(), t_end=2.5, dt=0.02, ga_pop=16, ga_generations=6, refine_steps=2,
                        refine_study_seeds=2, refine_study_generations=3, train_t_end=2.0,
-                       train_dt=0.02, cct_tol=2e-2, cct_t_after=1.0, cct_upper=0.5,
+                       train_dt=0.02, cct_tol=2e-2, cct_t_after=1.0, cct_t_check=0.5, cct_upper=0.5,
                        parallel_generations=2, anfis_epochs=10, e2e_steps=1,
                        parallel_e2e_steps=1, e2e_validate_every=1, e2e_t_end=2.0,
                        train_P=(0.6, 1.0), train_wind=(6.0, 18.0), val_P=(0.8,),

@@ -221,8 +221,15 @@ def critical_clearing_times(controllers: dict, ops: StudyOperatingPoints,
     """CCT [s] of a three-phase fault at bus m per controller and regime.
 
     Returns ``{controller: {regime: {"cct_s", "stable_at_upper", "unstable_at_rest",
-    "bracket"}}}``: ``cct_s`` is ``inf`` beyond :attr:`StudyConfig.cct_upper`
-    (``stable_at_upper``) and NaN where the loop is unstable without a fault.
+    "bracket", "cct_longer_horizon_s", "horizon_converged", "instability",
+    "turns_before_loss"}}}``: ``cct_s`` is ``inf`` beyond :attr:`StudyConfig.cct_upper`
+    (``stable_at_upper``) and NaN where the loop is unstable without a fault; loss of
+    synchronism is decided over :attr:`StudyConfig.cct_t_after` after clearing, and
+    ``cct_longer_horizon_s`` is the CCT over ``cct_t_after + cct_t_check`` from the same runs
+    (``horizon_converged`` where they agree within ``cct_tol``); ``instability`` is
+    ``"first-swing"`` or ``"multi-swing"`` just above the CCT (``turns_before_loss`` rotor
+    turns before the loss; ``"stable at upper"`` / ``"unstable at rest"`` where there is none,
+    turns -1).
     """
     out: dict = {}
     for name, (pss, tcsc) in controllers.items():
@@ -232,11 +239,17 @@ def critical_clearing_times(controllers: dict, ops: StudyOperatingPoints,
                                     category=RuntimeWarning)
             cct = critical_clearing_time(ClosedLoop(ops.regimes, pss=pss, tcsc=tcsc),
                                          upper=cfg.cct_upper, tol=cfg.cct_tol,
-                                         t_after=cfg.cct_t_after, dt=cfg.dt)
+                                         t_after=cfg.cct_t_after, t_check=cfg.cct_t_check,
+                                         dt=cfg.dt)
+        kinds = np.atleast_1d(cct.instability_kind())
         out[name] = {f"{v:g} m/s": {"cct_s": float(cct.cct[i]),
                                     "stable_at_upper": bool(cct.stable_at_upper[i]),
                                     "unstable_at_rest": bool(cct.unstable_at_rest[i]),
-                                    "bracket": cct.bracket[i].tolist()}
+                                    "bracket": cct.bracket[i].tolist(),
+                                    "cct_longer_horizon_s": float(cct.cct_longer_horizon[i]),
+                                    "horizon_converged": bool(cct.horizon_converged[i]),
+                                    "instability": str(kinds[i]),
+                                    "turns_before_loss": int(cct.turns_before_loss[i])}
                      for i, v in enumerate(cfg.wind_speeds)}
     return out
 

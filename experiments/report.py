@@ -158,12 +158,30 @@ def _cell(v, nd) -> str:
     return f"{v:.3g}" if nd is None else f"{v:.{nd}f}"
 
 
+def _cct_cell(c: dict) -> str:
+    """A CCT entry: the value, ``> lower bound`` where stable at ``cct_upper``, "unstable" where
+    unstable without a fault; † where the longer horizon moves it by more than ``cct_tol``."""
+    if c["unstable_at_rest"]:
+        return "unstable"
+    if c["stable_at_upper"]:
+        return f"> {c['bracket'][0]:.3f}"
+    return _cell(c["cct_s"], 3) + ("" if c.get("horizon_converged", True) else " †")
+
+
+def _loss_cell(c: dict) -> str:
+    """How the first unstable duration above the CCT loses synchronism."""
+    turns = c.get("turns_before_loss", -1)
+    if turns < 0:
+        return "—"
+    return "first swing" if turns == 0 else f"after {turns} turns"
+
+
 def table4_markdown(scores: dict, regimes: list[str], disturbance: str,
                     cct: dict | None = None) -> str:
     """One disturbance's part of Table 4 (columns :data:`TABLE4_COLUMNS`; CCT if given)."""
     cols = TABLE4_COLUMNS[disturbance]
     head = [h for _, h, _ in cols] + ["at equilibrium at the end"] + (
-        ["CCT [s]"] if cct is not None else [])
+        ["CCT [s]", "loss above the CCT"] if cct is not None else [])
     lines = ["| controller | regime | " + " | ".join(head) + " |",
              "|---|---|" + "---|" * len(head)]
     for name in scores:
@@ -173,10 +191,7 @@ def table4_markdown(scores: dict, regimes: list[str], disturbance: str,
                      else [_cell(e[k], nd) for k, _, nd in cols]
                      + ["yes" if e["settled_at_end"] else "no"])
             if cct is not None:
-                c = cct[name][regime]
-                cells.append("unstable" if c["unstable_at_rest"]
-                             else f"> {c['bracket'][0]:.3f}" if c["stable_at_upper"]
-                             else _cell(c["cct_s"], 3))
+                cells += [_cct_cell(cct[name][regime]), _loss_cell(cct[name][regime])]
             lines.append(f"| {name} | {regime} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -263,10 +278,7 @@ def farm_types_markdown(eigen: dict, scores: dict, cct: dict, sweep: dict, varia
                 mode = ("overdamped" if sw["overdamped"]
                         else f"{_eig_str(sw['real'], sw['imag'])} (ζ {sw['zeta']:.3f})")
                 pm, fault = d["scores"][name][regime]["pm_step"], d["scores"][name][regime]["fault"]
-                c = d["cct"][name][regime]
-                cct_s = ("unstable" if c["unstable_at_rest"] else
-                         f"> {c['bracket'][0]:.3f}" if c["stable_at_upper"] else
-                         _cell(c["cct_s"], 3))
+                cct_s = _cct_cell(d["cct"][name][regime])
                 cells = [mode, f"{e['zeta_min_em']:.3f}"]
                 cells += (["unstable"] * 2 if pm["unstable"] else
                           [_cell(pm["ddelta_overshoot_pct"], 1), _cell(pm["ddelta_settling_s"], 2)])
@@ -366,7 +378,11 @@ record. "at equilibrium at the end": Δδ(t_end) is within the settling band aro
 equilibrium (where not, the settling time is "—": not settled within the record). CCT: critical
 clearing time of a three-phase fault at bus m (batched bisection to
 {meta['config']['cct_tol'] * 1e3:g} ms; loss of synchronism = |Δδ| > π within
-{meta['config']['cct_t_after']:g} s after clearing). "unstable": the run lost synchronism, or
+{meta['config']['cct_t_after']:g} s after clearing; the same runs searched again over
+{meta['config']['cct_t_after'] + meta['config'].get('cct_t_check', 0.0):g} s, and † marks a CCT
+that the longer horizon moves by more than the bisection's width). "loss above the CCT": how the
+shortest unstable duration found loses synchronism, in the first swing or after that many turns
+of the rotor (sign changes of ω − 1). "unstable": the run lost synchronism, or
 the post-disturbance equilibrium is small-signal unstable (nothing settles there).
 
 {t4}
