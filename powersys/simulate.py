@@ -897,6 +897,15 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
         compiled = torch.compile(
             _unbound_chunk(rhs, chunk, dt, lo, hi, x_ref, limit, newton, batch, trip),
             dynamic=False, fullgraph=True)
+        # the schedules step-major, so that a chunk's slice has strides that do not depend on
+        # the number of steps: (..., n_steps) sliced along its last axis would carry the stride
+        # n_steps, and every new t_end would fail the compiled code's stride guards (a cold
+        # recompilation per horizon)
+        pm_steps, fault_steps, dv_steps = (
+            None if s is None else s.movedim(-1, 0).contiguous() for s in (pm, fault, dv))
+
+        def chunk_of(steps: Tensor | None, start: int, stop: int) -> Tensor | None:
+            return None if steps is None else steps[start:stop].movedim(0, -1)
     k, checked = 0, False
     while k < n_steps:
         whole = compiled is not None and k + chunk <= n_steps and not any(
@@ -906,9 +915,9 @@ def _integrate(system: ClosedLoop, disturbances: list[Disturbance], x: Tensor, n
             # calls of this loop only differ in tensor values and storage offsets
             with _guards_checked_once(first=not checked):
                 x, diverged, t_div, first, xs_c, auxs_c, guess_new, tripped = compiled(
-                    x, diverged, t_div, first, t_next[k:k + chunk], pm[..., k:k + chunk],
-                    None if fault is None else fault[..., k:k + chunk],
-                    None if dv is None else dv[..., 2 * k:2 * (k + chunk) + 1], guess, tripped)
+                    x, diverged, t_div, first, t_next[k:k + chunk],
+                    chunk_of(pm_steps, k, k + chunk), chunk_of(fault_steps, k, k + chunk),
+                    chunk_of(dv_steps, 2 * k, 2 * (k + chunk) + 1), guess, tripped)
             checked = True
             records.add_chunk(k, xs_c, auxs_c)
             k += chunk

@@ -64,6 +64,31 @@ def runs():
     return eager, compiled, again
 
 
+@pytest.fixture(scope="module")
+def longer(runs):
+    """The same loop compiled for a longer horizon after ``runs`` (issue 24's defect: the
+    schedules' slices carried the stride n_steps, so every new t_end recompiled from cold), and
+    the number of graphs compiled for it."""
+    from torch._dynamo.utils import counters
+
+    n_steps = N_STEPS + 2 * RECORD_EVERY  # another length, still with an eager tail
+    graphs = counters["stats"]["unique_graphs"]
+    with torch.no_grad():
+        res = simulate(_loop(), DISTURBANCES, t_end=n_steps * DT, dt=DT,
+                       record_every=RECORD_EVERY, delta_limit=DELTA_LIMIT, warn_diverged=False,
+                       compile=True)
+    return res, counters["stats"]["unique_graphs"] - graphs
+
+
+def test_a_new_horizon_reuses_the_compiled_chunk(runs, longer):
+    _, compiled, _ = runs
+    res, new_graphs = longer
+    assert new_graphs == 0
+    n = compiled.t.shape[0]  # the shared span: the same trajectories (eager vs compiled tail)
+    scale = compiled.x.abs().amax(dim=(-2,), keepdim=True).clamp_min(1.0)
+    assert ((res.x[..., :n, :] - compiled.x).abs() / scale).max() < 1e-10
+
+
 def test_the_runs_exercise_flags_and_freezing(runs):
     """The reference run has flagged and unflagged elements, flagged at different times."""
     eager, _, _ = runs
