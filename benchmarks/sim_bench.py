@@ -55,7 +55,9 @@ import numpy as np
 import torch
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# this checkout's powersys (not whichever one the environment's editable install points at) and
+# the benchmark's own helpers (_numpy_model)
+sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
 
 from _numpy_model import NumpyClosedLoop  # noqa: E402
 
