@@ -52,7 +52,7 @@ from powersys.controllers import controller_to_dict  # noqa: E402
 from powersys.simulate import standard_disturbances  # noqa: E402
 from torchanfis import plot_membership, rule_strings  # noqa: E402
 
-from . import evaluate, figures, refinement, report  # noqa: E402
+from . import evaluate, figures, refinement, report, turbulence  # noqa: E402
 from .config import CONTROLLERS, MAIN_FARM, StudyConfig, farm_case  # noqa: E402
 from .design import design_all, design_parameters, study_operating_points  # noqa: E402
 
@@ -344,6 +344,10 @@ def _study(cfg: StudyConfig, t_start: float,
         cct = evaluate.critical_clearing_times(ctrls, ops, cfg)
         _log("robustness sweep over loading x wind speed")
         sweep = evaluate.robustness_sweep(ctrls, cfg)
+        _log("turbulent wind: a Monte Carlo over seeds (experiments.turbulence)")
+        turb = turbulence.turbulence_study(
+            ctrls, turbulence.TurbulenceConfig.quick() if cfg.quick
+            else turbulence.TurbulenceConfig())
         variants = {}
         for farm, future in pending.items():
             if future is None:
@@ -440,6 +444,7 @@ def _study(cfg: StudyConfig, t_start: float,
             disturbances=disturbances, figures={k: k for k in figs}, rules=rules))
         for name, fig in figs.items():
             fig.savefig(out / name, dpi=110)
+        written += turbulence.write(turb, out)
         return [p.name for p in written] + ["modal_tables.txt", "report.md", *figs]
 
     return summary, write

@@ -14,7 +14,8 @@ EXPECTED = ["summary.json", "table2_eigenvalues.json", "table3_parameters.json",
             "fig7_membership.png", "fig7b_membership_anfis_pss.png", "fig8_speed_deviation.png",
             "fig9_rotor_angle.png", "fig_fault_speed_deviation.png", "fig_s_plane.png",
             "fig_root_locus.png", "fig_ga_convergence.png", "fig_wind_power_curve.png",
-            "fig_robustness.png", "refinement.json", "fig_refinement.png", "fig_end_to_end.png"]
+            "fig_robustness.png", "refinement.json", "fig_refinement.png", "fig_end_to_end.png",
+            "turbulence.json", "turbulence.md", "fig_turbulence.png"]
 #: the rows beyond the paper's: the baselines and ablations (one of the last two parallel rows,
 #: whichever of the GA and the end-to-end design lost on the validation scenarios)
 EXTRA_ROWS = ["CPSS (Kundur)", "GA-LL (robust)", "ANFIS-PSS (linearised)",
@@ -157,3 +158,25 @@ def test_git_revision_ignores_stale_results_but_not_code(tmp_path):
     assert git_revision(tmp_path) == clean
     (tmp_path / "code.py").write_text("x = 2\n")
     assert git_revision(tmp_path) == clean + "+dirty"
+
+
+def test_turbulence_monte_carlo_has_every_main_controller_and_regime(quick_run):
+    """The turbulent-wind Monte Carlo: each main controller at each regime, every metric's
+    median inside its 5-95 % band, the turbulence intensity that of IEC class B's normal model
+    (I_ref (0.75 V + 5.6) / V)."""
+    from experiments.turbulence import CONTROLLERS as TURB_CONTROLLERS
+    from experiments.turbulence import METRICS
+
+    study = json.loads((quick_run / "turbulence.json").read_text())
+    assert list(study["results"]) == list(TURB_CONTROLLERS)
+    for regime, t in study["turbulence"].items():
+        assert t["ti"] == pytest.approx(0.14 * (0.75 * t["v_mean"] + 5.6) / t["v_mean"])
+    for rows in study["results"].values():
+        assert list(rows) == list(study["turbulence"])
+        for r in rows.values():
+            assert 0 <= r["diverged"] <= study["config"]["seeds"]
+            for key in METRICS:
+                s = r[key]
+                if s["n"]:
+                    assert s["q05"] <= s["median"] <= s["q95"]
+
