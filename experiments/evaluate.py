@@ -155,8 +155,11 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
     scores : dict
         ``{controller: {regime: {disturbance: entry}}}`` with the :data:`SCORE_KEYS` (NaN where
         ``unstable``: the run lost synchronism (``diverged``) or the post-disturbance
-        equilibrium does not exist or is small-signal unstable) and ``settled_at_end`` (the
-        record ends within the 2 % band around the equilibrium's Δδ).
+        equilibrium does not exist or is small-signal unstable), ``settled_at_end`` (the
+        record ends within the 2 % band around the equilibrium's Δδ), and for a run that lost
+        synchronism ``first_violation`` (the state that left its limit first, e.g. ``"delta"``
+        or the SCIG farm's ``"wind.slip"``; ``"network"``: the network solution failed; ``""``:
+        none) and ``t_diverged_s`` (when; None without).
     traces : dict
         ``{controller: {"t", "domega", "ddelta_deg", "disturbances"}}``, arrays shaped
         (regime, disturbance, n_t).
@@ -201,6 +204,7 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
                                       **kw)
         # a run counts only if it keeps synchronism and has a stable equilibrium to settle at
         good = ~res.diverged & eq.converged & eq.stable
+        causes = np.asarray(res.violation_names()).reshape(res.diverged.shape)
         scores[name] = {}
         for i, v in enumerate(cfg.wind_speeds):
             regime = f"{v:g} m/s"
@@ -209,7 +213,9 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
                 ok = bool(good[i, j])
                 entry = {k: float(c[i, j]) if ok else math.nan for k, c in cols.items()}
                 entry.update(diverged=bool(res.diverged[i, j]), unstable=not ok,
-                             settled_at_end=bool(settled[i, j]) and ok)
+                             settled_at_end=bool(settled[i, j]) and ok,
+                             first_violation=str(causes[i, j]),
+                             t_diverged_s=float(res.t_diverged[i, j]))
                 scores[name][regime][d] = entry
         traces[name] = {"t": t.numpy(), "domega": dw.numpy(),
                         "ddelta_deg": torch.rad2deg(dd).numpy(), "disturbances": names}

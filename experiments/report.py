@@ -168,6 +168,14 @@ def _cct_cell(c: dict) -> str:
     return _cell(c["cct_s"], 3) + ("" if c.get("horizon_converged", True) else " †")
 
 
+def _unstable_cell(e: dict) -> str:
+    """"unstable", with the state that left its limit first and when where the run diverged."""
+    cause = e.get("first_violation")
+    if not e.get("diverged") or not cause:
+        return "unstable"
+    return f"unstable ({cause} first, t = {e['t_diverged_s']:.2f} s)"
+
+
 def _loss_cell(c: dict) -> str:
     """How the first unstable duration above the CCT loses synchronism."""
     turns = c.get("turns_before_loss", -1)
@@ -282,7 +290,8 @@ def farm_types_markdown(eigen: dict, scores: dict, cct: dict, sweep: dict, varia
                 cells = [mode, f"{e['zeta_min_em']:.3f}"]
                 cells += (["unstable"] * 2 if pm["unstable"] else
                           [_cell(pm["ddelta_overshoot_pct"], 1), _cell(pm["ddelta_settling_s"], 2)])
-                cells += ["unstable" if fault["unstable"] else _cell(fault["itae"], None), cct_s,
+                cells += [_unstable_cell(fault) if fault["unstable"] else _cell(fault["itae"], None),
+                          cct_s,
                           f"{d['sweep'][name]['worst_swing_zeta']:.3f}"]
                 lines.append(f"| {name} | {farm} | {regime} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -394,7 +403,10 @@ the post-disturbance equilibrium is small-signal unstable (nothing settles there
 ## Farm type (beyond the paper)
 
 The controllers designed on the {MAIN_FARM} farm, evaluated with the other farm types (same P,
-V_t and wind speeds; `farm_types.json`):
+V_t and wind speeds; `farm_types.json`). A fault run that lost synchronism names the state that
+left its limit first and the time (the fault starts at t = 1 s): `delta` (the rotor slipped a
+pole), `omega`, or the SCIG farm's `wind.slip` (the induction generator past its slip limit,
+docs/wind.md):
 
 {farm_types_markdown(eigen, scores, cct, sweep, variants, regimes, MAIN_FARM)}
 
