@@ -45,7 +45,7 @@ from powersys.metrics import (
     overshoot,
     settling_time,
 )
-from powersys.modal import ModalResult, label_modes, min_damping
+from powersys.modal import ModalResult, label_modes, min_damping, rotor_modes
 from powersys.objectives import disturbance_onsets
 from powersys.simulate import standard_disturbances
 from powersys.stability import critical_clearing_time, post_disturbance_equilibrium
@@ -111,7 +111,11 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
     ``swing`` (``real``, ``imag``, ``zeta``, ``hz``, ``overdamped``, ``real_modes``, ``text``);
     ``zeta_min_em`` (oscillatory modes in :data:`EM_BAND_HZ`) and ``zeta_min_all`` (every mode
     above :data:`OSCILLATORY_HZ`); ``washout`` and ``farm`` (the modes with those labels);
-    ``table`` (the modal table with participation factors).
+    ``rotor_modes`` (every mode with a rotor (δ + ω) participation of at least 0.1, largest
+    share first: ``real``, ``imag``, ``hz``, ``zeta``, ``rotor_participation``;
+    :func:`powersys.modal.rotor_modes`) and ``dominant_swing_mode`` (some mode's rotor share
+    exceeds 0.5; False: the rotor oscillation is shared between modes and no single mode is
+    "the" swing mode); ``table`` (the modal table with participation factors).
     """
     sel = cl.modes.select(index)
     labels = cl.labels[index].tolist()
@@ -119,6 +123,10 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
     idx = index if isinstance(index, tuple) else (index,)
     lam = complex(cl.swing.eigenvalue[idx])
     over = bool(cl.swing.overdamped[idx])
+    with torch.no_grad():
+        rotor = rotor_modes(sel)
+    listed = sorted(rotor.listed.nonzero().flatten().tolist(),
+                    key=lambda i: -float(rotor.rotor_participation[i]))
     return {
         "eigenvalues": _pairs(ev),
         "zeta": [float(z) for z in sel.damping],
@@ -132,6 +140,12 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
         "zeta_min_all": float(min_damping(ev, OSCILLATORY_HZ)),
         "washout": _pairs(ev[[i for i, lab in enumerate(labels) if lab == "washout"]]),
         "farm": _pairs(ev[[i for i, lab in enumerate(labels) if lab == "farm"]]),
+        "rotor_modes": [{"real": float(rotor.eigenvalues[i].real),
+                         "imag": float(rotor.eigenvalues[i].imag),
+                         "hz": float(rotor.frequency_hz[i]), "zeta": float(rotor.damping[i]),
+                         "rotor_participation": float(rotor.rotor_participation[i])}
+                        for i in listed],
+        "dominant_swing_mode": bool(rotor.dominant),
         "table": sel.table(),
     }
 

@@ -117,10 +117,21 @@ def _eig_list(pairs) -> str:
     return ", ".join(_eig_str(re, im) for re, im in pairs if im >= 0) or "—"
 
 
+def _rotor_modes_cell(e: dict) -> str:
+    """Every mode with a rotor participation >= 0.1 (f, ζ, share), and "no dominant" where no
+    mode's share exceeds 0.5."""
+    modes = "; ".join(f"{m['hz']:.2f} Hz, ζ {m['zeta']:.3f} ({m['rotor_participation']:.2f})"
+                      for m in e.get("rotor_modes", []))
+    if "dominant_swing_mode" in e and not e["dominant_swing_mode"]:
+        modes = "**no dominant swing mode**: " + modes
+    return modes or "—"
+
+
 def table2_markdown(eigen: dict, cases: list[str]) -> str:
     lines = ["| controller | case | swing mode (tracked) | ζ | f [Hz] | ζ_min, EM band 0.1-2 Hz "
-             "| ζ_min, all oscillatory | washout | farm modes |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| ζ_min, all oscillatory | rotor modes: f, ζ (rotor share ≥ 0.1) | washout "
+             "| farm modes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name in eigen:
         for case in cases:
             e = eigen[name][case]
@@ -129,6 +140,7 @@ def table2_markdown(eigen: dict, cases: list[str]) -> str:
                     if sw["overdamped"] else _eig_str(sw["real"], sw["imag"]))
             lines.append(f"| {name} | {case} | {mode} | {sw['zeta']:.3f} | {sw['hz']:.3f} | "
                          f"{e['zeta_min_em']:.3f} | {e['zeta_min_all']:.3f} | "
+                         f"{_rotor_modes_cell(e)} | "
                          f"{_eig_list(e['washout'])} | {_eig_list(e['farm'])} |")
     return "\n".join(lines)
 
@@ -342,7 +354,11 @@ The swing mode is the open-loop electromechanical mode followed by continuation 
 controllers' loop gain goes from 0 to 1 (`powersys.tracking.track_swing_mode`); "overdamped"
 where the pair has met the real axis. ζ_min over the electromechanical band (0.1-2 Hz) and over
 all oscillatory modes (> 0.1 Hz) are separate columns; washout and farm modes are labelled by
-their participation factors (`powersys.modal.label_modes`).
+their participation factors (`powersys.modal.label_modes`). "Rotor modes" lists every mode in
+which the rotor states (δ, ω) take a participation share of at least 0.1 (largest first; the share
+in brackets; `powersys.modal.rotor_modes`); where no mode's share exceeds 0.5 the rotor
+oscillation is shared between modes and the row says **no dominant swing mode**: the tracked mode
+is then one of several, and its ζ is not "the" swing damping.
 
 {table2_markdown(eigen, cases)}
 
