@@ -43,6 +43,7 @@ from powersys.metrics import (
     itae,
     max_abs,
     overshoot,
+    rise_time,
     settling_time,
 )
 from powersys.modal import ModalResult, label_modes, min_damping, rotor_modes
@@ -151,9 +152,14 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
 
 
 #: Table 4's columns (besides the per-case flags); all NaN ("unstable") for a diverged run.
-SCORE_KEYS = ("ddelta_overshoot_pct", "ddelta_settling_s", "domega_backswing_pct",
+SCORE_KEYS = ("ddelta_overshoot_pct", "ddelta_first_peak_overshoot_pct", "ddelta_rise_s",
+              "ddelta_settling_s", "domega_backswing_pct",
               "domega_settling_s", "first_swing_ddelta_deg", "first_swing_time_s",
               "max_abs_ddelta_deg", "max_abs_domega", "itae", "final_ddelta_deg")
+#: The window after the disturbance [s] of the first-peak overshoot: about two periods of the
+#: swing (1/1.23 Hz open loop, 0.9-1.8 Hz closed loop), so that a peak of Δδ that comes later
+#: (a creep of the washout tail, not a swing) does not count as overshoot.
+FIRST_PEAK_WINDOW_S = 1.6
 
 
 def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
@@ -198,9 +204,15 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
         kw = dict(t0=t0, check_finite=False)
         # overshoot only where the equilibrium moves (AUTO_STEP_RATIO: as settling_time's "auto")
         moves = dd_end.abs() >= AUTO_STEP_RATIO * max_abs(t, dd, **kw)
+        n_peak = int((t <= float(t0.max()) + FIRST_PEAK_WINDOW_S).sum())
         cols = {
             "ddelta_overshoot_pct": torch.where(
                 moves, overshoot(t, dd, y0=0.0, y_end=dd_end, **kw), math.nan),
+            "ddelta_first_peak_overshoot_pct": torch.where(
+                moves, overshoot(t[:n_peak], dd[..., :n_peak], y0=0.0, y_end=dd_end, **kw),
+                math.nan),
+            "ddelta_rise_s": torch.where(
+                moves, rise_time(t, dd, y0=0.0, y_end=dd_end, **kw), math.nan),
             "ddelta_settling_s": settling_time(t, dd, band=0.02, reference="auto", y0=0.0,
                                                y_end=dd_end, **kw),
             "domega_backswing_pct": backswing(t, dw, y0=0.0, **kw),

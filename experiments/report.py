@@ -147,7 +147,9 @@ def table2_markdown(eigen: dict, cases: list[str]) -> str:
 
 #: Table 4's columns per disturbance: (score key, header, decimals).
 TABLE4_COLUMNS = {
-    "pm_step": [("ddelta_overshoot_pct", "Δδ OS %", 1), ("ddelta_settling_s", "Δδ Ts [s]", 2),
+    "pm_step": [("ddelta_overshoot_pct", "Δδ OS %", 1),
+                ("ddelta_first_peak_overshoot_pct", "Δδ OS % within 1.6 s", 1),
+                ("ddelta_rise_s", "Δδ rise 10-90 % [s]", 2), ("ddelta_settling_s", "Δδ Ts [s]", 2),
                 ("domega_backswing_pct", "Δω back-swing %", 1),
                 ("domega_settling_s", "Δω Ts [s]", 2),
                 ("max_abs_ddelta_deg", "peak Δδ [°]", 2), ("final_ddelta_deg", "final Δδ [°]", 2),
@@ -394,9 +396,13 @@ end-to-end design's).
 
 Every disturbance starts at t0 = 1 s; every time is measured from t0 and every final value is
 the post-disturbance equilibrium (`powersys.stability.post_disturbance_equilibrium`), not the
-last sample. Δδ: overshoot in % of the net change (where the equilibrium moves) and 2 %
-settling time (band: 2 % of the net change, or of the peak excursion where the net change is
-below 10 % of it); its peak, its final (equilibrium) value, its first-swing peak and time. Δω:
+last sample. Δδ: overshoot in % of the net change (where the equilibrium moves) over the whole
+record and within the first 1.6 s after the disturbance (about two swing periods: the swing's
+overshoot, without a later peak of the washout tail's creep), the 10-90 % rise time towards
+the new equilibrium, and the 2 % settling time (band: 2 % of the net change, or of the peak
+excursion where the net change is below 10 % of it; where Δδ creeps to its peak, a settling
+time that ends at the peak is essentially a rise time); its peak, its final (equilibrium)
+value, its first-swing peak and time. Δω:
 back-swing (largest excursion opposite to the first peak, % of it), 2 % settling time (band: 2 %
 of its peak), largest |Δω|; ITAE = ∫ (t - t0) |Δω| dt over the {meta['config']['t_end']:g} s
 record. "at equilibrium at the end": Δδ(t_end) is within the settling band around the
