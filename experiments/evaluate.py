@@ -181,8 +181,9 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
         or the SCIG farm's ``"wind.slip"``; ``"network"``: the network solution failed; ``""``:
         none) and ``t_diverged_s`` (when; None without).
     traces : dict
-        ``{controller: {"t", "domega", "ddelta_deg", "disturbances"}}``, arrays shaped
-        (regime, disturbance, n_t).
+        ``{controller: {"t", "domega", "ddelta_deg", "u", "efd", "disturbances"}}``, arrays
+        shaped (regime, disturbance, n_t); ``u`` is the controller's output (``u_pss`` +
+        ``u_tcsc``: one of them is zero for every study controller), ``efd`` the field voltage.
     """
     dists = standard_disturbances()
     names = list(dists)
@@ -244,7 +245,9 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
                              t_diverged_s=float(res.t_diverged[i, j]))
                 scores[name][regime][d] = entry
         traces[name] = {"t": t.numpy(), "domega": dw.numpy(),
-                        "ddelta_deg": torch.rad2deg(dd).numpy(), "disturbances": names}
+                        "ddelta_deg": torch.rad2deg(dd).numpy(),
+                        "u": (res.u_pss + res.u_tcsc).numpy(), "efd": res["Efd"].numpy(),
+                        "disturbances": names}
     return scores, traces
 
 

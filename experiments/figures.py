@@ -17,24 +17,40 @@ _STYLE = {"none": ("0.6", ":"), "CPSS": ("tab:blue", "-"), "ANFIS-PSS": ("tab:or
           "GA-LL": ("tab:green", "-"), "ANFIS-GA-LL-TCSC": ("tab:red", "-")}
 
 
+#: the time window of the response figures [s]: the disturbance at 1 s and its first swings
+RESPONSE_WINDOW_S = (0.8, 4.0)
+#: the rows under a response figure's signal: (trace key, axis label)
+_ACTUATOR_ROWS = (("u", "u_pss / u_tcsc [pu]"), ("efd", "E_fd [pu]"))
+
+
 def response_figure(traces: dict, regimes: list[str], disturbance: str, signal: str,
-                    ylabel: str, title: str, skip=("none",)) -> Figure:
-    """One panel per regime, one line per controller (the paper's figures 8-9)."""
-    fig = Figure(figsize=(4.2 * len(regimes), 3.4), layout="constrained")
-    axes = fig.subplots(1, len(regimes), sharey=True, squeeze=False)[0]
-    for i, (ax, regime) in enumerate(zip(axes, regimes, strict=True)):
-        for name in CONTROLLERS:
-            if name in skip or name not in traces:
-                continue
-            tr = traces[name]
-            j = tr["disturbances"].index(disturbance)
-            color, ls = _STYLE[name]
-            ax.plot(tr["t"], tr[signal][i, j], color=color, ls=ls, lw=1.3, label=name)
-        ax.set_title(f"{regime}")
-        ax.set_xlabel("t [s]")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel(ylabel)
-    axes[-1].legend(fontsize=8)
+                    ylabel: str, title: str, skip=("none",),
+                    window: tuple[float, float] = RESPONSE_WINDOW_S) -> Figure:
+    """One column per regime, one line per controller (the paper's figures 8-9), zoomed on
+    ``window``: the signal on top, under it the controller's output (``u_pss`` for the PSSs,
+    ``u_tcsc`` for the TCSC controllers) and the field voltage E_fd."""
+    rows = ((signal, ylabel), *_ACTUATOR_ROWS)
+    fig = Figure(figsize=(4.2 * len(regimes), 2.4 * len(rows) + 0.6), layout="constrained")
+    axes = fig.subplots(len(rows), len(regimes), sharex=True, sharey="row", squeeze=False)
+    for i, regime in enumerate(regimes):
+        for r, (key, label) in enumerate(rows):
+            ax = axes[r, i]
+            for name in CONTROLLERS:
+                if name in skip or name not in traces or key not in traces[name]:
+                    continue
+                tr = traces[name]
+                j = tr["disturbances"].index(disturbance)
+                keep = (tr["t"] >= window[0]) & (tr["t"] <= window[1])
+                color, ls = _STYLE[name]
+                ax.plot(tr["t"][keep], tr[key][i, j][keep], color=color, ls=ls, lw=1.3,
+                        label=name)
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_ylabel(label)
+        axes[0, i].set_title(f"{regime}")
+        axes[-1, i].set_xlabel("t [s]")
+        axes[-1, i].set_xlim(*window)
+    axes[0, -1].legend(fontsize=8)
     fig.suptitle(title)
     return fig
 
@@ -68,8 +84,12 @@ def ga_convergence_figure(histories: dict[str, dict]) -> Figure:
         best = np.asarray(hist["best"], dtype=float)
         mean = np.asarray([np.nan if m is None else m for m in hist["mean"]], dtype=float)
         gens = np.arange(len(best))
-        ax.plot(gens, best, label="best", color="tab:red")
-        ax.plot(gens, mean, label="mean", color="tab:blue", alpha=0.7)
+        ax.plot(gens, mean, label="population mean", color="tab:blue", alpha=0.5, lw=1.0,
+                ls="--")
+        ax.plot(gens, best, label="best", color="tab:red", lw=2.2, marker="o", markersize=2.5,
+                zorder=3)
+        ax.annotate(f"{best[-1]:.4g}", (gens[-1], best[-1]), textcoords="offset points",
+                    xytext=(-4, 6), ha="right", fontsize=8, color="tab:red")
         if np.all(best > 0) and np.all(mean[np.isfinite(mean)] > 0):
             ax.set_yscale("log")
         ax.set_xlabel("generation")
@@ -86,7 +106,8 @@ _SWEEP_PANELS = (("swing_zeta", "ζ of the tracked swing mode"),
 
 def robustness_figure(sweep: dict, names=CONTROLLERS) -> Figure:
     """Heat maps over loading x wind speed, per controller (``names`` that ``sweep`` has): the
-    tracked swing mode's ζ (top) and ζ_min over the electromechanical band (bottom)."""
+    tracked swing mode's ζ (top) and ζ_min over the electromechanical band (bottom), on one
+    0-1 colour scale (negative damping below its end), the worst point of each map marked."""
     names = [n for n in names if n in sweep]
     fig = Figure(figsize=(3.3 * len(names), 6.0), layout="constrained")
     axes = fig.subplots(len(_SWEEP_PANELS), len(names), squeeze=False)
@@ -95,12 +116,15 @@ def robustness_figure(sweep: dict, names=CONTROLLERS) -> Figure:
         im = None
         for ax, name in zip(row, names, strict=True):
             z = np.asarray(sweep[name][key], dtype=float)
-            im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdYlGn", vmin=-0.1,
-                           vmax=0.6, extent=(v[0], v[-1], P[0], P[-1]))
-            ax.set_title(f"{name}\nworst {np.nanmin(z):.3f}", fontsize=9)
+            im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0.0,
+                           vmax=1.0, extent=(v[0], v[-1], P[0], P[-1]))
+            k, m = np.unravel_index(np.nanargmin(z), z.shape)
+            ax.plot(v[m], P[k], marker="x", color="k", markersize=9, mew=2, clip_on=False)
+            ax.set_title(f"{name}\nworst {np.nanmin(z):.3f} at {P[k]:g} pu, {v[m]:g} m/s",
+                         fontsize=9)
             ax.set_xlabel("wind speed [m/s]")
         row[0].set_ylabel("P [pu]")
-        fig.colorbar(im, ax=list(row), label=what)
+        fig.colorbar(im, ax=list(row), label=what, extend="min")
     return fig
 
 

@@ -64,6 +64,12 @@ logger = logging.getLogger(__name__)
 T = TypeVar("T")
 
 
+def _titled(fig, title: str):
+    """``fig`` with ``title`` above its panels."""
+    fig.suptitle(title)
+    return fig
+
+
 def _log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
@@ -371,10 +377,12 @@ def _study(cfg: StudyConfig, t_start: float,
 
     _log("figures")
     figs = {
-        "fig7_membership.png": plot_membership(parallel.parts[0].anfis,
-                                               input_names=["k_e Δω", "k_de r"]),
-        "fig7b_membership_anfis_pss.png": plot_membership(ctrls["ANFIS-PSS"][0].anfis,
-                                                          input_names=["k_e Δω", "k_de r"]),
+        "fig7_membership.png": _titled(plot_membership(parallel.parts[0].anfis,
+                                                       input_names=["k_e Δω", "k_de r"]),
+                                        "ANFIS-GA-LL-TCSC: the ANFIS's membership functions"),
+        "fig7b_membership_anfis_pss.png": _titled(
+            plot_membership(ctrls["ANFIS-PSS"][0].anfis, input_names=["k_e Δω", "k_de r"]),
+            "ANFIS-PSS: membership functions"),
         "fig8_speed_deviation.png": figures.response_figure(
             traces, regimes, "pm_step", "domega", "Δω [pu]",
             "Speed deviation, +10 % P_m step"),
