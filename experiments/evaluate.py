@@ -176,7 +176,8 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
 SCORE_KEYS = ("ddelta_overshoot_pct", "ddelta_first_peak_overshoot_pct", "ddelta_rise_s",
               "ddelta_settling_s", "domega_backswing_pct",
               "domega_settling_s", "first_swing_ddelta_deg", "first_swing_time_s",
-              "max_abs_ddelta_deg", "max_abs_domega", "itae", "final_ddelta_deg")
+              "max_abs_ddelta_deg", "max_abs_domega", "itae", "final_ddelta_deg", "efd_min",
+              "efd_max")
 #: The window after the disturbance [s] of the first-peak overshoot: about two periods of the
 #: swing (1/1.23 Hz open loop, 0.9-1.8 Hz closed loop), so that a peak of Δδ that comes later
 #: (a creep of the washout tail, not a swing) does not count as overshoot.
@@ -244,6 +245,9 @@ def time_domain(controllers: dict, ops: StudyOperatingPoints, cfg: StudyConfig,
             "max_abs_ddelta_deg": torch.rad2deg(max_abs(t, dd, **kw)),
             "itae": itae(t, dw, **kw),
             "final_ddelta_deg": torch.rad2deg(dd_end).expand(dw.shape[:-1]),
+            # the field voltage's range over the record (its limits: ±Efd_max)
+            "efd_min": res["Efd"].amin(-1),
+            "efd_max": res["Efd"].amax(-1),
         }
         swing, swing_time = first_swing(t, dd, y0=0.0, **kw)
         cols["first_swing_ddelta_deg"] = torch.rad2deg(swing)

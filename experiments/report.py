@@ -153,12 +153,14 @@ TABLE4_COLUMNS = {
                 ("domega_backswing_pct", "Δω back-swing %", 1),
                 ("domega_settling_s", "Δω Ts [s]", 2),
                 ("max_abs_ddelta_deg", "peak Δδ [°]", 2), ("final_ddelta_deg", "final Δδ [°]", 2),
-                ("max_abs_domega", "max abs Δω [pu]", 5), ("itae", "ITAE", None)],
+                ("max_abs_domega", "max abs Δω [pu]", 5), ("itae", "ITAE", None),
+                ("efd_min", "E_fd min [pu]", 2), ("efd_max", "E_fd max [pu]", 2)],
     "fault": [("first_swing_ddelta_deg", "first swing Δδ [°]", 2),
               ("first_swing_time_s", "at [s]", 2), ("max_abs_domega", "max abs Δω [pu]", 5),
               ("domega_backswing_pct", "Δω back-swing %", 1),
               ("domega_settling_s", "Δω Ts [s]", 2), ("ddelta_settling_s", "Δδ Ts [s]", 2),
-              ("itae", "ITAE", None)],
+              ("itae", "ITAE", None), ("efd_min", "E_fd min [pu]", 2),
+              ("efd_max", "E_fd max [pu]", 2)],
     "wind_gust": [("first_swing_ddelta_deg", "first swing Δδ [°]", 3),
                   ("max_abs_domega", "max abs Δω [pu]", 6),
                   ("domega_settling_s", "Δω Ts [s]", 2), ("ddelta_settling_s", "Δδ Ts [s]", 2),
@@ -402,7 +404,8 @@ overshoot, without a later peak of the washout tail's creep), the 10-90 % rise t
 the new equilibrium, and the 2 % settling time (band: 2 % of the net change, or of the peak
 excursion where the net change is below 10 % of it; where Δδ creeps to its peak, a settling
 time that ends at the peak is essentially a rise time); its peak, its final (equilibrium)
-value, its first-swing peak and time. Δω:
+value, its first-swing peak and time; E_fd min / max: the field voltage's range over the record
+(the exciter's limits are ±6 pu). Δω:
 back-swing (largest excursion opposite to the first peak, % of it), 2 % settling time (band: 2 %
 of its peak), largest |Δω|; ITAE = ∫ (t - t0) |Δω| dt over the {meta['config']['t_end']:g} s
 record. "at equilibrium at the end": Δδ(t_end) is within the settling band around the
