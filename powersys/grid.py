@@ -212,16 +212,13 @@ class _Reduction:
 class _Stator:
     """A machine group's stator admittance ``Z^-1 = [[a, b], [c, a]]`` (machine base) and its
     common-frame form ``T^T Z^-1 T`` on the system base: ``[[a_s + h sin 2δ, k - h cos 2δ],
-    [-k - h cos 2δ, a_s - h sin 2δ]]`` (``h = 0``: no saliency, a constant admittance)."""
+    [-k - h cos 2δ, a_s - h sin 2δ]]`` with ``a_s, b_s, c_s`` = ``a, b, c`` times the machines'
+    rating over the system base, ``h = (b_s + c_s)/2`` and ``k = (b_s - c_s)/2`` (``h = 0``: no
+    saliency, a constant admittance)."""
 
     a: Tensor
     b: Tensor
     c: Tensor
-    a_s: Tensor  # a, b, c times the machines' rating over the system base
-    b_s: Tensor
-    c_s: Tensor
-    h: Tensor
-    k: Tensor
     salient: bool  # any h != 0
     resistive: bool  # any R_a != 0
     blocks: tuple[Tensor, Tensor]  # positions and mask of the members' diagonal 2x2 blocks
@@ -722,7 +719,6 @@ class GridModel:
         self._tcsc_Kg = entries(self._tcsc_cg, self._tcsc_cb)
         self._tcsc_Kb = entries(self._tcsc_dg, self._tcsc_db)
         self._tcsc_E = entries(torch.zeros_like(self._tcsc_eb), self._tcsc_eb)
-        self._tcsc_lossless = bool((self._tcsc_r == 0).all())
 
     def _stator(self, grp, members: Tensor) -> _Stator:
         Ra, Xd, Xq = grp.impedance()
@@ -738,7 +734,7 @@ class GridModel:
         mask = blocks[1].reshape(-1, 4)
         zero = torch.zeros_like(h)
         return _Stator(
-            a, b, c, a_s, b_s, c_s, h, k, bool((h != 0).any()), bool((Ra != 0).any()),
+            a, b, c, bool((h != 0).any()), bool((Ra != 0).any()),
             blocks, rows,
             torch.stack((a_s, c_s), -1) * free, torch.stack((c_s, -a_s), -1) * free,
             torch.stack((b_s, a_s), -1) * free, torch.stack((a_s, -b_s), -1) * free,
@@ -857,8 +853,7 @@ class GridModel:
         L = torch.where(self.fixed_bus[:, None, None, None], ident, L).flatten(-4)
         for st in self._stators:
             if not st.salient:
-                entries = torch.stack((st.a_s, st.k, -st.k, st.a_s), -1).flatten() * st.blocks[1]
-                L = L.index_add(-1, st.blocks[0], entries)
+                L = L.index_add(-1, st.blocks[0], st.adm_base.flatten())
         self._L_static = (status, L)
         return L
 
@@ -944,35 +939,32 @@ class GridModel:
             cache[key] = torch.cat(list(indices))
         return cache[key]
 
-    def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None):
-        """The four π admittances ``(g, b)`` (..., 4 n_tcsc) of every TCSC branch (its reactance
-        ``x - X``), ``ff, ft, tf, tt`` each over the TCSCs, in the order of ``_tcsc_flat``."""
+    def _tcsc_series(self, X_tcsc: Tensor | None, status: Tensor | None
+                     ) -> tuple[Tensor, Tensor, Tensor]:
+        """The series admittance ``g_s + j b_s = 1 / (r + j (x - X))`` of every TCSC branch and
+        the branches' status, each (..., n_tcsc) (``X`` default the TCSCs' ``X_0``)."""
         k = self.tcsc_branch
         X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
         x = self._tcsc_x - X
         z2 = self._tcsc_r * self._tcsc_r + x * x
-        gs, bs = _cat([self._tcsc_r / z2] * 4), _cat([-x / z2] * 4)  # y_s, four times
-        st = _cat([self.br_status[k] if status is None else status[..., k]] * 4)
+        st = self.br_status[k] if status is None else status[..., k]
+        return self._tcsc_r / z2, -x / z2, st
+
+    def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None):
+        """The four π admittances ``(g, b)`` (..., 4 n_tcsc) of every TCSC branch (its reactance
+        ``x - X``), ``ff, ft, tf, tt`` each over the TCSCs, in the order of ``_tcsc_flat``."""
+        g_s, b_s, st = self._tcsc_series(X_tcsc, status)
+        gs, bs, st = _cat([g_s] * 4), _cat([b_s] * 4), _cat([st] * 4)  # four entries each
         g = (gs * self._tcsc_cg + bs * self._tcsc_dg) * st
         b = (gs * self._tcsc_cb + bs * self._tcsc_db + self._tcsc_eb) * st
         return g, b
 
     def _tcsc_entries(self, X_tcsc: Tensor | None, status: Tensor | None) -> Tensor:
-        """The TCSC branches' π admittances in the real matrix, (..., 16 n_tcsc) in the order
-        of ``_tcsc_positions``: ``g_s K_g + b_s K_b + E`` for the series admittance
-        ``g_s + j b_s = 1 / (r + j (x - X))`` (``-1 / (x - X)`` times ``j`` where lossless),
-        times the branch status."""
-        k = self.tcsc_branch
-        X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
-        x = self._tcsc_x - X
-        if self._tcsc_lossless:
-            e = torch.addcmul(self._tcsc_E, (-1.0 / x)[..., None], self._tcsc_Kb)
-        else:
-            inv = 1.0 / torch.addcmul(self._tcsc_r * self._tcsc_r, x, x)
-            e = torch.addcmul(torch.addcmul(self._tcsc_E, (self._tcsc_r * inv)[..., None],
-                                            self._tcsc_Kg),
-                              (-x * inv)[..., None], self._tcsc_Kb)
-        st = self.br_status[k] if status is None else status[..., k]
+        """The same π admittances as entries of the real matrix, (..., 16 n_tcsc) in the order
+        of ``_tcsc_positions``: ``g_s K_g + b_s K_b + E`` times the branch status."""
+        g_s, b_s, st = self._tcsc_series(X_tcsc, status)
+        e = torch.addcmul(torch.addcmul(self._tcsc_E, g_s[..., None], self._tcsc_Kg),
+                          b_s[..., None], self._tcsc_Kb)
         return (e * st[..., None]).flatten(-2)
 
     def _block_positions(self, rows: Tensor, cols: Tensor) -> tuple[Tensor, Tensor]:
