@@ -105,26 +105,6 @@ def _pairs(values: Tensor) -> list[list[float]]:
     return [[float(z.real), float(z.imag)] for z in values]
 
 
-def _labelled_table(modes: ModalResult, labels: list[str], rotor_share: Tensor) -> str:
-    """The modal table of one case with Table 2's labels: every mode's eigenvalue, ζ, f, its
-    label (``swing`` is the tracked swing mode, :func:`powersys.modal.label_modes`), the rotor
-    (δ + ω) participation and the three most participating states; ``*`` marks the tracked
-    swing mode (the pair's member with positive imaginary part)."""
-    lam = modes.eigenvalues.detach().cpu().to(torch.complex128)
-    lines = [f"Modal analysis: {modes.n_states} states; * = the tracked swing mode of Table 2; "
-             "label as in Table 2; rotor = participation of " + ", ".join(modes.em_states),
-             f"{'mode':>5}  {'real [1/s]':>12}  {'imag [rad/s]':>13}  {'zeta':>8}  {'f [Hz]':>8}"
-             f"  {'label':<16}  {'rotor':>6}  most participating states (factor)"]
-    for i in range(modes.n_states):
-        swing = labels[i] == "swing" and lam[i].imag >= 0
-        states = ", ".join(f"{name} {p:.3f}" for name, p in modes.dominant_states(i, 3))
-        lines.append(f"{i:>4}{'*' if swing else ' '}  {lam[i].real.item():>12.5f}  "
-                     f"{lam[i].imag.item():>+13.5f}  {float(modes.damping[i]):>8.4f}  "
-                     f"{float(modes.frequency_hz[i]):>8.4f}  {labels[i]:<16}  "
-                     f"{float(rotor_share[i]):>6.3f}  {states}")
-    return "\n".join(lines)
-
-
 def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
     """One case of Table 2 (``index`` selects it from the batch).
 
@@ -137,7 +117,7 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
     :func:`powersys.modal.rotor_modes`) and ``dominant_swing_mode`` (some mode's rotor share
     exceeds 0.5; False: the rotor oscillation is shared between modes and no single mode is
     "the" swing mode); ``table`` (the modal table with Table 2's labels, the rotor share and
-    the participation factors: :func:`_labelled_table`).
+    the participation factors; ``*`` the tracked swing mode).
     """
     sel = cl.modes.select(index)
     labels = cl.labels[index].tolist()
@@ -168,7 +148,7 @@ def modal_entry(cl: ClosedLoopModes, index: int | tuple) -> dict:
                          "rotor_participation": float(rotor.rotor_participation[i])}
                         for i in listed],
         "dominant_swing_mode": bool(rotor.dominant),
-        "table": _labelled_table(sel, labels, rotor.rotor_participation),
+        "table": sel.table(labels=labels),
     }
 
 

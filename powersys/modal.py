@@ -312,7 +312,8 @@ class ModalResult:
         order = torch.argsort(col, descending=True, stable=True)[: int(top)]
         return [(one.state_names[int(i)], float(col[i])) for i in order]
 
-    def table(self, index: Index = None, top: int = 3) -> str:
+    def table(self, index: Index = None, top: int = 3, *,
+              labels: Sequence[str] | None = None) -> str:
         """A printable modal table of one system (mode, real, imag, zeta, f, top states).
 
         Parameters
@@ -321,29 +322,53 @@ class ModalResult:
             Which system of the batch; required when the batch shape is not ``()``.
         top : int, default 3
             How many participating states to list per mode.
+        labels : sequence of str, optional
+            One label per mode of this system (e.g. :func:`label_modes`'s row): the table then
+            has a label column and the EM states' share of each mode (the sum of their
+            participation factors), and ``*`` marks the modes labelled ``"swing"`` (the upper
+            member of a pair) instead of the largest-participation mode.
 
         Returns
         -------
         str
-            One line per mode; the EM mode is marked ``*``.
+            One line per mode; the EM mode (or the ``"swing"``-labelled modes) marked ``*``.
+
+        Raises
+        ------
+        ValueError
+            ``labels`` not one per mode.
         """
         one = self._single(index)
         lam = one.eigenvalues.detach().cpu().to(torch.complex128)
         zeta = one.damping.detach().cpu().double()
         freq = one.frequency_hz.detach().cpu().double()
-        em = int(one.em_index)
+        if labels is None:
+            marked = {int(one.em_index)}
+            head = (f"* = electromechanical mode (largest participation of "
+                    f"{', '.join(one.em_states)})")
+        else:
+            labels = [str(lab) for lab in labels]
+            if len(labels) != one.n_states:
+                raise ValueError(f"labels must give one label per mode ({one.n_states}), got "
+                                 f"{len(labels)}")
+            marked = {i for i, lab in enumerate(labels) if lab == "swing" and lam[i].imag >= 0}
+            rows = [one.state_names.index(name) for name in one.em_states]
+            share = one.participation[rows].detach().cpu().double().sum(0)
+            head = ("* = the modes labelled swing; em share = participation of "
+                    f"{', '.join(one.em_states)}")
         lines = [
-            f"Modal analysis: {one.n_states} states; * = electromechanical mode "
-            f"(largest participation of {', '.join(one.em_states)})",
+            f"Modal analysis: {one.n_states} states; {head}",
             f"{'mode':>5}  {'real [1/s]':>12}  {'imag [rad/s]':>13}  {'zeta':>8}  {'f [Hz]':>8}"
-            f"  most participating states (factor)",
+            + ("" if labels is None else f"  {'label':<16}  {'em share':>8}")
+            + "  most participating states (factor)",
         ]
         for i in range(one.n_states):
             states = ", ".join(f"{name} {p:.3f}" for name, p in one.dominant_states(i, top))
-            mark = "*" if i == em else " "
+            mark = "*" if i in marked else " "
+            extra = "" if labels is None else f"  {labels[i]:<16}  {share[i].item():>8.3f}"
             lines.append(
                 f"{i:>4}{mark}  {lam[i].real.item():>12.5f}  {lam[i].imag.item():>+13.5f}  "
-                f"{zeta[i].item():>8.4f}  {freq[i].item():>8.4f}  {states}"
+                f"{zeta[i].item():>8.4f}  {freq[i].item():>8.4f}{extra}  {states}"
             )
         return "\n".join(lines)
 

@@ -451,6 +451,27 @@ def test_table_and_to_dict():
     assert d2["eigenvalues_imag"][em] > 0
 
 
+def test_table_with_labels_marks_the_swing_modes_and_gives_the_em_share():
+    """With labels the table stars the upper member of every mode labelled "swing" (not the
+    largest-participation pick) and lists the EM states' share, the column sum of their
+    participation factors (rotor_modes' rotor_participation)."""
+    res = modal_analysis(heffron_phillips(), HP_NAMES)
+    lam = res.eigenvalues
+    em = int(res.em_index)
+    other = next(i for i in range(5) if i != em and float(lam[i].imag) >= 0)
+    labels = ["other"] * 5
+    labels[other] = "swing"
+    lines = res.table(labels=labels).splitlines()
+    assert [ln.split()[0] for ln in lines[2:] if "*" in ln.split()[0]] == [f"{other}*"]
+    share = rotor_modes(res).rotor_participation
+    for i, line in enumerate(lines[2:]):
+        cells = line.split()
+        assert cells[5] == labels[i]
+        assert float(cells[6]) == pytest.approx(float(share[i]), abs=5e-4)
+    with pytest.raises(ValueError, match="one label per mode"):
+        res.table(labels=["swing"] * 4)
+
+
 def test_batched_reporting_needs_an_index():
     A = torch.stack([torch.as_tensor(heffron_phillips(D=d)) for d in (0.0, 10.0)])
     res = modal_analysis(A, HP_NAMES)
