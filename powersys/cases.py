@@ -219,7 +219,8 @@ def ieee9(*, machine: str = "classical") -> System:
 
 
 def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0,
-               wind_speed: float = 12.0) -> System:
+               wind_speed: float = 12.0, double_circuit: bool = False,
+               tcsc_section: float = 0.7) -> System:
     """The study's single machine against an infinite bus as a :class:`System`.
 
     Buses ``t`` (the terminal), ``m`` (the high-voltage bus) and ``B`` (the infinite bus, at
@@ -230,6 +231,16 @@ def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0
     on the machine's base (the system base equals it). The ports are ``"G1.exciter"`` (the
     PSS's) and ``"TCSC"`` (the study's lead-lag's).
 
+    With ``double_circuit`` the line is split at a bus ``n`` so that one of its circuits can be
+    tripped (the N-1 contingency of the study's held-out test family): the section ``"L"``
+    from m to n carries the TCSC and ``tcsc_section`` of the reactance (``tcsc_section · XL``),
+    and two equal parallel circuits ``"Ln1"`` and ``"Ln2"`` from n to B of ``2 (1 -
+    tcsc_section) XL`` each carry the rest. With both circuits in service the network is the
+    single line's (the same ``XL``, the same equilibrium and modes); with one tripped the line
+    reactance is ``(1 + (1 - tcsc_section)) XL`` (0.65 pu for the study case's 0.5 pu at the
+    default 0.7). The TCSC's section must stay inductive at full compensation:
+    ``tcsc_section · XL > X_max``.
+
     Parameters
     ----------
     case : StudyCase, optional
@@ -239,12 +250,17 @@ def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0
         The generator's power and terminal voltage [pu].
     wind_speed : float
         The farm's wind speed [m/s] (ignored without a farm).
+    double_circuit : bool
+        Split the line into the TCSC's section and a double circuit (above).
+    tcsc_section : float
+        With ``double_circuit``, the TCSC section's share of ``XL``, in (0, 1).
 
     Raises
     ------
     ValueError
         ``case`` not a :class:`~powersys.params.StudyCase`, ``P`` not finite, ``Vt`` not
-        positive, ``wind_speed`` outside [0, 40] m/s, each named
+        positive, ``wind_speed`` outside [0, 40] m/s, ``tcsc_section`` outside (0, 1) or so
+        short that the TCSC at ``X_max`` would make its section capacitive, each named
         (:class:`~powersys.params.ParameterTypeError` for a value of the wrong type).
     """
     case = StudyCase() if case is None else case
@@ -258,7 +274,20 @@ def study_smib(case: StudyCase | None = None, *, P: float = 0.9, Vt: float = 1.0
     base = 100.0
     buses = (Bus("t", base_kv=24.0), Bus("m", base_kv=400.0), Bus("B", base_kv=400.0))
     transformers = (Transformer("T", "t", "m", x=net.XT),)
-    lines = (Line("L", "m", "B", x=net.XL),)
+    lines: tuple[Line, ...] = (Line("L", "m", "B", x=net.XL),)
+    if double_circuit is not False:
+        if double_circuit is not True:
+            raise ParameterTypeError(f"double_circuit must be a bool, got {double_circuit!r}")
+        tcsc_section = real_in_range(tcsc_section, "tcsc_section", 0.0, 1.0, low_open=True,
+                                     high_open=True)
+        if not tcsc_section * net.XL > t.X_max:
+            raise ValueError(f"tcsc_section = {tcsc_section:g} leaves the TCSC's section "
+                             f"{tcsc_section * net.XL:g} pu, not above TCSC.X_max = "
+                             f"{t.X_max:g} pu: the compensated section would turn capacitive")
+        buses += (Bus("n", base_kv=400.0),)
+        rest = 2.0 * (1.0 - tcsc_section) * net.XL
+        lines = (Line("L", "m", "n", x=tcsc_section * net.XL), Line("Ln1", "n", "B", x=rest),
+                 Line("Ln2", "n", "B", x=rest))
     tcsc = TCSCDevice("TCSC", "L", X0=t.X0, Ts=t.Ts, Ks=t.Ks, X_min=t.X_min, X_max=t.X_max)
     shunts = (Shunt("Cm", "m", b=net.B_shunt),) if net.B_shunt else ()
     machine = OneAxisMachine(H=g.H, D=g.D, Xd=g.Xd, Xq=g.Xq, Xd_p=g.Xd_p, Td0_p=g.Td0_p)

@@ -7,6 +7,7 @@ Events (docs/network.md section 5) act at instants on the integration grid:
 * :class:`BranchTrip` — a line or transformer taken out of (or put back into) service;
 * :class:`LoadStep` — a load's ``P`` and ``Q`` scaled (every ZIP share alike);
 * :class:`TorqueStep` — a change of a machine's mechanical torque [pu, machine base];
+* :class:`VoltageReferenceStep` — a change of a machine's exciter voltage reference [pu];
 * :class:`WindChange` — a farm's wind-speed deviation over time: a step, a ``(1 - cos)`` gust
   or a piecewise-linear series (the SMIB study's wind disturbances).
 
@@ -31,8 +32,8 @@ from .grid import GridModel, GridOperatingPoint
 from .params import _boolean, real_in_range
 from .system import _name
 
-__all__ = ["BusFault", "BranchTrip", "LoadStep", "TorqueStep", "WindChange", "TransientResult",
-           "simulate_system"]
+__all__ = ["BusFault", "BranchTrip", "LoadStep", "TorqueStep", "VoltageReferenceStep",
+           "WindChange", "TransientResult", "simulate_system"]
 
 logger = logging.getLogger(__name__)
 
@@ -99,6 +100,24 @@ class TorqueStep:
         real_in_range(self.delta, "TorqueStep.delta")
 
 
+@dataclass(frozen=True)
+class VoltageReferenceStep:
+    """The voltage reference of ``generator``'s exciter changed by ``delta`` [pu] at ``t`` [s].
+
+    It enters where a PSS's output does: added to the exciter's voltage error ``V_ref - V_t``
+    (:meth:`GridModel.rates`' ``u_exc``), so the generator must have an exciter.
+    """
+
+    generator: str
+    t: float
+    delta: float
+
+    def __post_init__(self) -> None:
+        _name(self.generator, "VoltageReferenceStep.generator")
+        real_in_range(self.t, "VoltageReferenceStep.t", 0.0)
+        real_in_range(self.delta, "VoltageReferenceStep.delta")
+
+
 @dataclass(frozen=True, eq=False)
 class WindChange:
     """The wind-speed deviation of farm ``farm`` [m/s] as a function of time.
@@ -162,7 +181,7 @@ class WindChange:
         return v0 + (v1 - v0) * (t - t0) / (t1 - t0)
 
 
-Event = BusFault | BranchTrip | LoadStep | TorqueStep | WindChange
+Event = BusFault | BranchTrip | LoadStep | TorqueStep | VoltageReferenceStep | WindChange
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,7 +281,8 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     ----------
     op : GridOperatingPoint
         The equilibrium (any batch shape) the run starts from.
-    events : sequence of BusFault, BranchTrip, LoadStep, TorqueStep, WindChange
+    events : sequence of BusFault, BranchTrip, LoadStep, TorqueStep, VoltageReferenceStep,
+        WindChange
         Their instants must lie on the grid ``k dt`` (a wind step's too).
     t_end, dt : float
         Horizon and step [s].
@@ -312,7 +332,8 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     _boolean(compile, "compile")
     if isinstance(events, (str, bytes)) or not isinstance(events, Sequence):
         raise TypeError(f"events must be a sequence of BusFault, BranchTrip, LoadStep, "
-                        f"TorqueStep or WindChange, got {type(events).__name__}")
+                        f"TorqueStep, VoltageReferenceStep or WindChange, got "
+                        f"{type(events).__name__}")
     if x0 is not None:
         _check_start(x0, op)
     schedule = _schedule(model, events, dt, n_steps)
@@ -378,7 +399,7 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         if compile:
             x, v, (v_k, Pe_k) = _compiled_step(model, op, dt)(
                 x, v, kwargs["status"], kwargs["fault"], kwargs["load_scale"],
-                kwargs["torque_offset"], *dvs)
+                kwargs["torque_offset"], kwargs["u_exc"], *dvs)
         else:
             x, v, (v_k, Pe_k) = _rk4(model, op, x, v, dt, kwargs, dvs)
         if record:  # the first stage's network and powers are those at the step's start
@@ -407,9 +428,9 @@ def _compiled_step(model: GridModel, op: GridOperatingPoint, dt: float):
     cache = model.__dict__.setdefault("_compiled_steps", {})
     key = (id(op), dt)
     if key not in cache:
-        def step(x, v, status, fault, load_scale, torque_offset, d0, d1, d2):
+        def step(x, v, status, fault, load_scale, torque_offset, u_exc, d0, d1, d2):
             kwargs = {"status": status, "fault": fault, "load_scale": load_scale,
-                      "torque_offset": torque_offset}
+                      "torque_offset": torque_offset, "u_exc": u_exc}
             return _rk4(model, op, x, v, dt, kwargs, (d0, d1, d2))
 
         cache.clear()  # one run's graph at a time: an old operating point's is not reused
@@ -459,20 +480,28 @@ def _schedule(model: GridModel, events, dt: float, n_steps: int) -> dict[int, li
             system.generator(event.generator)
             ks = (_on_grid(event.t, dt, "TorqueStep.t"),)
             out.setdefault(ks[0], []).append(("torque", event))
+        elif isinstance(event, VoltageReferenceStep):
+            system.generator(event.generator)
+            if event.generator not in model.exciter_names:
+                raise ValueError(f"VoltageReferenceStep: generator {event.generator!r} of "
+                                 f"system {system.name!r} has no exciter")
+            ks = (_on_grid(event.t, dt, "VoltageReferenceStep.t"),)
+            out.setdefault(ks[0], []).append(("vref", event))
         elif isinstance(event, WindChange):
             if event.farm not in {f.name for f in system.farms}:
                 raise KeyError(f"system {system.name!r} has no farm {event.farm!r}")
             ks = (_on_grid(event.t0, dt, "WindChange.step t") if event.kind == "step" else 0,)
         else:
-            raise TypeError(f"events must be BusFault, BranchTrip, LoadStep, TorqueStep or "
-                            f"WindChange, got {event!r}")
+            raise TypeError(f"events must be BusFault, BranchTrip, LoadStep, TorqueStep, "
+                            f"VoltageReferenceStep or WindChange, got {event!r}")
         if max(ks) > n_steps:
             raise ValueError(f"{event!r} acts after t_end")
     return out
 
 
 class _Setting:
-    """The network and inputs in force: branch status, fault shunts, load scales, torques."""
+    """The network and inputs in force: branch status, fault shunts, load scales, torques,
+    the exciters' reference changes."""
 
     def __init__(self, model: GridModel, op: GridOperatingPoint) -> None:
         self.model, self.op = model, op
@@ -482,9 +511,11 @@ class _Setting:
         self.load_scale = torch.ones(len(model.system.loads), dtype=model.dtype,
                                      device=model.device)
         self.torque = torch.zeros(model.n_gen, dtype=model.dtype, device=model.device)
+        self.vref = torch.zeros(len(model.exciter_names), dtype=model.dtype,
+                                device=model.device)
         self.load_names = [ld.name for ld in model.system.loads]
         self.faults = 0  # bus faults on
-        self.load_stepped = self.torque_stepped = False
+        self.load_stepped = self.torque_stepped = self.vref_stepped = False
 
     def apply(self, item) -> None:
         kind, event = item
@@ -504,6 +535,10 @@ class _Setting:
             self.load_scale = self.load_scale.clone()
             self.load_scale[self.load_names.index(event.load)] = event.scale
             self.load_stepped = True
+        elif kind == "vref":
+            self.vref = self.vref.clone()
+            self.vref[model.exciter_names.index(event.generator)] += event.delta
+            self.vref_stepped = True
         else:
             self.torque = self.torque.clone()
             self.torque[model.generator_names.index(event.generator)] += event.delta
@@ -511,11 +546,13 @@ class _Setting:
 
     def kwargs(self, tensors: bool = False) -> dict:
         """The inputs of :meth:`GridModel.rates`; with ``tensors`` False those at their
-        defaults (no fault, unit load scales, no torque change) as None, which the rates then
-        skip (a compiled step takes tensors throughout: one graph for the whole run)."""
+        defaults (no fault, unit load scales, no torque or reference change) as None, which
+        the rates then skip (a compiled step takes tensors throughout: one graph for the whole
+        run)."""
         if tensors:
             return {"status": self.status, "fault": self.fault, "load_scale": self.load_scale,
-                    "torque_offset": self.torque}
+                    "torque_offset": self.torque, "u_exc": self.vref}
         return {"status": self.status, "fault": self.fault if self.faults else None,
                 "load_scale": self.load_scale if self.load_stepped else None,
-                "torque_offset": self.torque if self.torque_stepped else None}
+                "torque_offset": self.torque if self.torque_stepped else None,
+                "u_exc": self.vref if self.vref_stepped else None}

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from powersys.cases import ieee9, two_area
+import powersys as ps
+from powersys.cases import ieee9, study_smib, two_area
 from powersys.grid import GridModel, power_flow
 from powersys.linear import linearize_system
 
@@ -85,3 +86,52 @@ def test_two_area_mode_shapes_are_kundurs():
     assert groups[0] == {frozenset({"G1", "G2"}), frozenset({"G3", "G4"})}
     assert {frozenset({"G1"}), frozenset({"G2"})} in groups[1:]
     assert {frozenset({"G3"}), frozenset({"G4"})} in groups[1:]
+
+
+def _transfer_reactance(model, status=None) -> float:
+    """The series reactance between buses m and B of ``model``'s network with every other bus
+    but t eliminated (Kron), from the complex admittance matrix."""
+    Y = model.admittance(status=status)
+    names = model.system.bus_names
+    keep = [names.index(b) for b in ("m", "B")]
+    drop = [i for i in range(len(names)) if i not in keep and names[i] != "t"]
+    t = names.index("t")
+    keep_t = keep + [t]
+    Yr = (Y[keep_t][:, keep_t] - Y[keep_t][:, drop] @ torch.linalg.solve(
+        Y[drop][:, drop], Y[drop][:, keep_t]))
+    return float((1.0 / (-Yr[0, 1])).imag)
+
+
+def test_the_double_circuit_smib_is_the_study_smib_until_a_circuit_trips():
+    """study_smib(double_circuit=True): with both circuits in service the same equilibrium and
+    modes as the single line (to rounding); the m-B reactance with the TCSC at X_0 is
+    XL - X_0 before the trip and XL (1 + (1 - s)) - X_0 after one circuit trips (closed
+    forms of series and parallel reactances)."""
+    case = ps.StudyCase()
+    XL, X0, s = case.network.XL, case.tcsc.X0, 0.7
+    one = ps.GridModel(study_smib(case))
+    two = ps.GridModel(study_smib(case, double_circuit=True, tcsc_section=s))
+    assert two.system.bus_names == ("t", "m", "B", "n")
+    op1, op2 = one.operating_point(), two.operating_point()
+    assert op2.state("G1.delta").item() == pytest.approx(op1.state("G1.delta").item(),
+                                                         rel=1e-12)
+    lam1 = torch.linalg.eigvals(ps.linearize_system(op1).A.detach())
+    lam2 = torch.linalg.eigvals(ps.linearize_system(op2).A.detach())
+    key = lambda z: (round(z.real, 6), round(z.imag, 6))  # noqa: E731
+    for a, b in zip(sorted(lam1.tolist(), key=key), sorted(lam2.tolist(), key=key),
+                    strict=True):
+        assert abs(a - b) <= 1e-9 * max(abs(a), 1.0)
+    assert _transfer_reactance(two) == pytest.approx(XL - X0, rel=1e-12)
+    status = two.br_status.clone()
+    status[two.branch_names.index("Ln2")] = 0.0
+    assert _transfer_reactance(two, status) == pytest.approx(XL * (2 - s) - X0, rel=1e-12)
+
+
+def test_the_double_circuit_smib_refuses_a_section_the_tcsc_would_turn_capacitive():
+    case = ps.StudyCase()  # X_max 0.3 pu, XL 0.5 pu: the section must exceed 0.6 of XL
+    with pytest.raises(ValueError, match="tcsc_section = 0.5 leaves the TCSC's section"):
+        study_smib(case, double_circuit=True, tcsc_section=0.5)
+    with pytest.raises(ValueError, match="tcsc_section must be in"):
+        study_smib(case, double_circuit=True, tcsc_section=1.0)
+    with pytest.raises(ps.params.ParameterTypeError, match="double_circuit must be a bool"):
+        study_smib(case, double_circuit=1)

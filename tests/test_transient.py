@@ -1,5 +1,6 @@
 """powersys.transient: events, the step-size warning and the compiled RK4 step."""
 
+import math
 import warnings
 
 import pytest
@@ -8,14 +9,22 @@ import torch
 import powersys as ps
 from powersys.cases import study_smib, two_area
 from powersys.grid import GridModel
-from powersys.transient import BusFault, LoadStep, TorqueStep, WindChange, simulate_system
+from powersys.transient import (
+    BusFault,
+    LoadStep,
+    TorqueStep,
+    VoltageReferenceStep,
+    WindChange,
+    simulate_system,
+)
 
 
 def test_compiled_step_equals_the_eager_one():
-    """simulate_system(compile=True) on the study SMIB (no farm) through a fault, 0.6 s at
-    5 ms: the same trajectory as eager to rounding, and a second run reuses the graph."""
+    """simulate_system(compile=True) on the study SMIB (no farm) through a fault, a torque
+    and a voltage-reference step, 0.6 s at 5 ms: the same trajectory as eager to rounding."""
     op = GridModel(study_smib(ps.StudyCase().without_wind())).operating_point()
-    events = [BusFault("m", 0.1, 0.2, x=1e-3), TorqueStep("G1", 0.3, 0.05)]
+    events = [BusFault("m", 0.1, 0.2, x=1e-3), TorqueStep("G1", 0.3, 0.05),
+              VoltageReferenceStep("G1", 0.4, 0.01)]
     eager = simulate_system(op, events, t_end=0.6, dt=0.005)
     compiled = simulate_system(op, events, t_end=0.6, dt=0.005, compile=True)
     assert torch.allclose(compiled.x, eager.x, rtol=0, atol=1e-11)
@@ -32,6 +41,27 @@ def test_events_off_the_grid_or_on_missing_devices_are_refused():
         simulate_system(op, [WindChange.step("W9", 0.1, 1.0)], t_end=0.3, dt=0.01)
     with pytest.raises(ValueError, match="acts after t_end"):
         simulate_system(op, [TorqueStep("G1", 0.5, 0.1)], t_end=0.3, dt=0.01)
+    with pytest.raises(ValueError, match="generator 'G1' of system .* has no exciter"):
+        simulate_system(op, [VoltageReferenceStep("G1", 0.1, 0.01)], t_end=0.3, dt=0.01)
+    with pytest.raises(ValueError, match="VoltageReferenceStep.delta must be finite"):
+        VoltageReferenceStep("G1", 0.1, math.nan)
+
+
+def test_a_voltage_reference_step_drives_the_static_exciter_at_ka_over_ta():
+    """From the equilibrium, a V_ref step Δ makes the static exciter's field voltage move at
+    dE_fd/dt = K_A Δ / T_A (the exciter's equation; V_t cannot jump), so over one short step
+    (E_fd(dt) - E_fd(0)) / dt is that rate to O(dt / T_A); the rotor does not move to first
+    order, and before the step nothing moves."""
+    case = ps.StudyCase().without_wind()
+    op = GridModel(study_smib(case)).operating_point()
+    dt, step = 1e-5, 1e-3
+    res = simulate_system(op, [VoltageReferenceStep("G1", dt, step)], t_end=2 * dt, dt=dt)
+    efd = res["G1.exc.Efd"]
+    assert efd[1] == efd[0]
+    rate = float(efd[2] - efd[1]) / dt
+    e = case.exciter
+    assert rate == pytest.approx(e.KA * step / e.TA, rel=5 * dt / e.TA)
+    assert abs(float(res["G1.delta"][2] - res["G1.delta"][0])) < 1e-9
 
 
 def test_a_step_beyond_the_fastest_time_constant_warns_and_names_it():
