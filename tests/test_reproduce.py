@@ -15,7 +15,8 @@ EXPECTED = ["summary.json", "table2_eigenvalues.json", "table3_parameters.json",
             "fig9_rotor_angle.png", "fig_fault_speed_deviation.png", "fig_s_plane.png",
             "fig_root_locus.png", "fig_ga_convergence.png", "fig_wind_power_curve.png",
             "fig_robustness.png", "refinement.json", "fig_refinement.png", "fig_end_to_end.png",
-            "turbulence.json", "turbulence.md", "fig_turbulence.png"]
+            "turbulence.json", "turbulence.md", "fig_turbulence.png", "heldout.json",
+            "heldout.md", "fig_heldout.png"]
 #: the rows beyond the paper's: the baselines and ablations (one of the last two parallel rows,
 #: whichever of the GA and the end-to-end design lost on the validation scenarios)
 EXTRA_ROWS = ["CPSS (Kundur)", "GA-LL (robust)", "ANFIS-PSS (linearised)",
@@ -180,3 +181,33 @@ def test_turbulence_monte_carlo_has_every_main_controller_and_regime(quick_run):
                 if s["n"]:
                     assert s["q05"] <= s["median"] <= s["q95"]
 
+
+
+def test_heldout_family_ranks_every_main_controller_on_every_cell(quick_run):
+    """The held-out test family: every main controller on the four disturbances at every
+    regime; the mean ranks recomputed from the JSON's cells (ITAE of Δω, a lost run last, the
+    turbulence cells by median rms Δω) equal the stored ones, and the ranks of n controllers
+    average (n + 1) / 2 (ranks are a permutation in every cell)."""
+    from experiments.heldout import SCENARIOS, mean_ranks
+    from experiments.turbulence import CONTROLLERS as MAIN
+
+    study = json.loads((quick_run / "heldout.json").read_text())
+    turb = json.loads((quick_run / "turbulence.json").read_text())
+    results, ranking = study["results"], study["ranking"]
+    assert list(results) == list(MAIN)
+    regimes = [f"{v:g} m/s" for v in study["config"]["wind_speeds"]]
+    cells = [{n: results[n][s][r]["itae"] for n in MAIN} for s in SCENARIOS for r in regimes]
+    cells += [{n: turb["results"][n][r]["domega_rms_e4"]["median"] for n in MAIN}
+              for r in regimes]
+    assert ranking["cells"] == len(cells) == 5 * len(regimes)
+    again = mean_ranks(cells)
+    for n in MAIN:
+        assert ranking["held_out"][n] == pytest.approx(again[n], abs=1e-12)
+    n = len(MAIN)
+    assert sum(ranking["held_out"].values()) / n == pytest.approx((n + 1) / 2)
+    assert sum(ranking["table4"].values()) / n == pytest.approx((n + 1) / 2)
+    for n_ in MAIN:
+        for s in SCENARIOS:
+            for r in regimes:
+                e = results[n_][s][r]
+                assert e["lost"] or e["itae"] > 0.0
