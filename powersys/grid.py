@@ -176,36 +176,64 @@ class GridOperatingPoint:
 
 
 @dataclass
-class _LinearNetwork:
-    """The network equations of one evaluation with the injections left out, linear in the bus
-    voltages: ``J v = b`` on the real vector ``v`` (..., 2 n_bus) (bus-major, real then
-    imaginary part), the infinite buses' rows identities with their voltages in ``b``."""
+class _Partition:
+    """The rows (2n,) of the real network equations split three ways, and where the model's
+    stamps land in the reduced equations (:class:`_Reduction`).
 
-    J: Tensor  # (..., 4 n_bus^2), the (2n, 2n) matrix row-major
-    b: Tensor  # (..., 2 n_bus)
-    reduction: _Reduction | None = None  # the passive buses eliminated (None: solve it whole)
+    A bus is fixed when it is an infinite bus (its voltage known), active when a block of its
+    rows changes between evaluations (a load, farm, TCSC end, salient machine or fault at it:
+    :attr:`GridModel._active_buses`), passive otherwise. ``matrix`` maps the model's constant
+    flat positions in the (2n, 2n) matrix to positions in the active block (row-major) with one
+    spare entry after it, where every entry outside the block goes; ``rows`` maps its constant
+    row positions to the right-hand side ``cat(b_a, spare, b_p)``, the fixed rows to the spare.
+    """
+
+    act: Tensor  # rows (2 n_a,) of the active buses
+    pas: Tensor  # rows (2 n_p,) of the passive buses
+    fix: Tensor  # rows (2 n_f,) of the fixed (infinite) buses
+    order: Tensor | None  # positions (2n,) that put cat(v_a, v_p, v_f) in bus order (None: it is)
+    matrix: dict[int, Tensor]  # id of a flat-position tensor -> positions in the active block
+    rows: dict[int, Tensor]  # id of a row-position tensor -> positions in cat(b_a, spare, b_p)
+    buses: dict[int, Tensor | None]  # id of a bus tensor -> its places among the active buses
+    # the TCSC entries in an active row and a fixed column: their right-hand-side positions and
+    # the fixed voltage they multiply, negated (0 elsewhere); None where there are none
+    tcsc_rhs: tuple[Tensor, Tensor] | None
 
 
 @dataclass
 class _Reduction:
-    """The network equations with the passive buses eliminated once (a Schur complement).
+    """The network equations with the fixed buses' voltages moved to the right-hand side and
+    the passive buses eliminated once (a Schur complement) for one branch status and fault.
 
-    A bus is passive when no block of its rows or columns changes between evaluations: no load,
-    farm, TCSC end, salient machine or fault at it (:attr:`GridModel._active_buses`). With ``a``
-    the active and ``p`` the passive rows of ``J v = b``, ``J_ap``, ``J_pa`` and ``J_pp`` are
-    the static matrix's, so ``(J_aa - C) v_a = b_a - M b_p`` and ``v_p = N b_p - K v_a`` with
-    the constants ``N = J_pp^-1``, ``K = N J_pa``, ``M = J_ap N``, ``C = J_ap K``: one solve of
-    the active rows per evaluation instead of all of them (Kron's reduction, generalised to
-    keep the eliminated voltages; Kundur 1994 §12.1)."""
+    With ``a``, ``p`` and ``f`` the rows of :class:`_Partition`, ``J_ap``, ``J_pa``, ``J_pp``
+    and ``J_pf`` are the static matrix's, and ``v_f`` is known, so ``(J_aa - C) v_a = b_a' -
+    M b_p'`` and ``v_p = N b_p' - K v_a`` with ``b' = b - J_.f v_f`` and the constants ``N =
+    J_pp^-1``, ``K = N J_pa``, ``M = J_ap N``, ``C = J_ap K``: one solve of the active rows per
+    evaluation instead of all of them (Kron's reduction, generalised to keep the eliminated
+    voltages; Kundur 1994 §12.1). Only the active block and the right-hand side are assembled
+    per evaluation, into these constants."""
 
-    aa: Tensor  # flat positions (4 n_a^2,) of the active block in the (2n, 2n) matrix
-    act: Tensor  # rows (2 n_a,) of the active buses
-    pas: Tensor  # rows (2 n_p,) of the passive buses
-    order: Tensor  # positions (2n,) that put cat(v_a, v_p) back in bus order
-    C: Tensor  # (..., 2 n_a, 2 n_a)
-    M_T: Tensor  # M transposed (..., 2 n_p, 2 n_a), contiguous (as are N_T and K_T)
-    N_T: Tensor  # (..., 2 n_p, 2 n_p)
-    K_T: Tensor  # (..., 2 n_a, 2 n_p)
+    part: _Partition
+    base: Tensor  # (..., 4 n_a^2 + 1): the static J_aa - C row-major, then the spare entry (0)
+    b0: Tensor  # (..., 2 n_a + 1 + 2 n_p): the static -J_.f v_f at cat(a, spare, p)
+    v_f: Tensor  # (2 n_f,) the fixed voltages
+    # the TCSC entries' constants E, K_g, K_b times the branches' status (..., n_tcsc, 16)
+    tcsc: tuple[Tensor, Tensor, Tensor] | None
+    M_T: Tensor | None  # (..., 2 n_p, 2 n_a + 1): M transposed, a zero column for the spare
+    N_T: Tensor | None  # (..., 2 n_p, 2 n_p) (None, as M_T and K_T, without passive buses)
+    K_T: Tensor | None  # (..., 2 n_a, 2 n_p)
+
+
+@dataclass
+class _LinearNetwork:
+    """The network equations of one evaluation with the injections left out, reduced to the
+    active rows: ``A v_a = r`` (:class:`_Reduction`), and the passive rows' right-hand side
+    from which their voltages follow."""
+
+    A: Tensor  # (..., 4 n_a^2 + 1): the active block row-major, then the spare entry
+    r: Tensor  # (..., 2 n_a + 1): the right-hand side, then the spare entry
+    b_p: Tensor | None  # (..., 2 n_p): the passive rows' b' (None without passive buses)
+    red: _Reduction
 
 
 @dataclass
@@ -250,10 +278,13 @@ class _StatorTerms(NamedTuple):
 
 
 def _broadcast(*shapes: Sequence[int]) -> torch.Size:
-    """``torch.broadcast_shapes``, without its cost where the shapes are equal (the usual
-    case on the hot path)."""
-    first = shapes[0]
-    if all(shape == first for shape in shapes[1:]):
+    """``torch.broadcast_shapes``, without its cost (some 20 µs a call) where the shapes that
+    are not empty are equal (the usual case on the hot path)."""
+    given = [shape for shape in shapes if len(shape)]
+    if not given:
+        return torch.Size(())
+    first = given[0]
+    if all(shape == first for shape in given[1:]):
         return torch.Size(first)
     return torch.broadcast_shapes(*shapes)
 
@@ -634,7 +665,8 @@ class GridModel:
         n = self.n_bus
         self._tcsc_flat = torch.cat([f * n + f, f * n + t, t * n + f, t * n + t])
         self._Y_static: tuple[Tensor | None, Tensor | None] = (None, None)
-        self._L_static: tuple[Tensor | None, Tensor | None] = (None, None)
+        self._L_static: tuple[Tensor | None, Tensor | None, _Reduction | None] = (None, None,
+                                                                                  None)
         g = [0.0] * self.n_bus
         bsh = [0.0] * self.n_bus
         for s in sys.shunts:
@@ -687,8 +719,11 @@ class GridModel:
         for st, members in zip(self._stators, self.machine_members, strict=True):
             if st.salient:
                 active[self.gen_bus[members]] = True
-        self._active_buses = active
-        self._reductions: dict[tuple[int, int], tuple[Any, Any, _Reduction | None]] = {}
+        self._active_buses = active & ~fixed
+        self._partitions: dict[tuple[bool, ...], _Partition] = {}
+        self._reductions: dict[tuple[int, int], tuple[Any, Any, _Reduction]] = {}
+        #: inside torch.compile every free bus is active (a fault may be at any of them)
+        self._free_partition = self._partition(~fixed)
 
     def _prepare_tcsc_stamps(self) -> None:
         """Constants of the TCSC branches' π admittances: each of the four entries ``ff, ft,
@@ -833,15 +868,16 @@ class GridModel:
         The real (2 n_bus, 2 n_bus) matrix of the bus admittances, flattened (..., 4 n_bus^2),
         the infinite buses' rows identities, plus the constant stator admittances of the
         machines without saliency. Cached for the last ``status`` object (a simulation keeps
-        it between its events; statuses are never changed in place): the simulator calls it
-        after every change of topology, so that a compiled step finds it cached.
+        it between its events; statuses are never changed in place), with the reduction to the
+        free buses that a compiled step solves: the simulator calls it after every change of
+        topology, so that a compiled step finds both cached.
 
         Parameters
         ----------
         status : Tensor, shape (..., n_branch), optional
             Branch in-service flags (default: the system's).
         """
-        cached_status, cached = self._L_static
+        cached_status, cached, _ = self._L_static
         if cached is not None and status is cached_status:
             return cached
         Y = self._static_admittance(status)
@@ -854,7 +890,7 @@ class GridModel:
         for st in self._stators:
             if not st.salient:
                 L = L.index_add(-1, st.blocks[0], st.adm_base.flatten())
-        self._L_static = (status, L)
+        self._L_static = (status, L, self._reduce(L, self._free_partition, status))
         return L
 
     @staticmethod
@@ -865,20 +901,26 @@ class GridModel:
 
     def _linear_network(self, status, fault, op, load_scale, X_tcsc,
                         salient: Sequence[tuple[_Stator, Tensor]], sources) -> _LinearNetwork:
-        """The network equations without the nonlinear injections: the static part, the loads'
-        impedance shares, the TCSC branches, the fault shunts and the salient machines'
-        admittances (``(stator, entries (..., 4 n))`` pairs) added to its blocks in one
-        ``index_add``; the machines' Norton currents (``(rows, values (..., 2 n))`` pairs) and
-        the infinite buses' voltages on the right-hand side."""
-        L = self.static_matrix(status)
-        positions, values = [], []
+        """The network equations without the nonlinear injections, reduced to the active rows
+        (:class:`_Reduction`): the loads' impedance shares, the TCSC branches, the fault shunts
+        and the salient machines' admittances (``(stator, entries (..., 4 n))`` pairs) added to
+        the active block in one ``index_add``; the machines' Norton currents (``(rows, values
+        (..., 2 n))`` pairs) and the TCSC entries at the infinite buses' columns on the
+        right-hand side."""
+        red = self._reduction(status, fault)
+        part = red.part
+        positions, values, rows, currents = [], [], [], []
         if op is not None and len(self.system.loads):
             positions.append(self._load_blocks[0])
             values.append(self._entries(*self._load_impedance(op, load_scale),
                                         self._load_blocks[1]))
         if self.tcscs:
+            entries = self._tcsc_entries(X_tcsc, red)
             positions.append(self._tcsc_positions)
-            values.append(self._tcsc_entries(X_tcsc, status))
+            values.append(entries)
+            if part.tcsc_rhs is not None:
+                rows.append(part.tcsc_rhs[0])
+                currents.append(entries * part.tcsc_rhs[1])
         if fault is not None:
             g, b = (fault.real, fault.imag) if fault.is_complex() else (fault[..., 0],
                                                                         fault[..., 1])
@@ -887,22 +929,105 @@ class GridModel:
         for st, entries in salient:
             positions.append(st.blocks[0])
             values.append(entries)
-        currents = [c for _, c in sources]
-        batch = _broadcast(L.shape[:-1], *(t.shape[:-1] for t in values + currents))
+        for st_rows, current in sources:  # (their rows at infinite buses go to the spare)
+            rows.append(part.rows[id(st_rows)])
+            currents.append(current)
+        batch = _broadcast(red.base.shape[:-1], red.b0.shape[:-1],
+                           *(t.shape[:-1] for t in values + currents))
+        A = red.base
         if values:
-            L = L.expand(*batch, L.shape[-1]).index_add(
-                -1, self._joined(positions), _cat(_expanded(values, batch)))
-        b = self._v_fixed.expand(*batch, self._v_fixed.shape[-1])
-        if currents:  # (their rows at infinite buses zeroed by the callers)
-            b = b.index_add(-1, self._joined([r for r, _ in sources]),
-                            _cat(_expanded(currents, batch)))
-        reduction = None if torch.compiler.is_compiling() else self._reduction(status, fault)
-        return _LinearNetwork(L, b, reduction)
+            A = A.expand(*batch, A.shape[-1]).index_add(
+                -1, self._joined([part.matrix[id(p)] for p in positions]),
+                _cat(_expanded(values, batch)))
+        b = red.b0.expand(*batch, red.b0.shape[-1])
+        if currents:
+            b = b.index_add(-1, self._joined(rows), _cat(_expanded(currents, batch)))
+        if red.M_T is None:
+            return _LinearNetwork(A, b, None, red)
+        na1 = red.M_T.shape[-1]
+        b_p = b[..., na1:]  # row vectors: the constants' products are mm
+        return _LinearNetwork(A, b[..., :na1] - b_p @ red.M_T, b_p, red)
 
-    def _reduction(self, status: Tensor | None, fault: Tensor | None) -> _Reduction | None:
+    def _partition(self, active: Tensor) -> _Partition:
+        """The :class:`_Partition` of the rows for the buses ``active`` (n_bus,) bool (the fixed
+        buses never active; the first free bus made active where none is, so that every
+        solve has a block), cached per set of active buses."""
+        active = active & ~self.fixed_bus
+        if not bool(active.any()):
+            active = active.clone()
+            active[int((~self.fixed_bus).nonzero()[0])] = True
+        key = tuple(active.tolist())
+        if key in self._partitions:
+            return self._partitions[key]
+        n2 = 2 * self.n_bus
+        rows = torch.arange(n2, device=self.device)
+        is_act, is_fix = active.repeat_interleave(2), self.fixed_bus.repeat_interleave(2)
+        act, fix, pas = rows[is_act], rows[is_fix], rows[~is_act & ~is_fix]
+        na2 = act.numel()
+        place = torch.full((n2,), -1, dtype=torch.long, device=self.device)
+        place[act] = torch.arange(na2, device=self.device)
+        slot = torch.full((n2,), na2, dtype=torch.long, device=self.device)
+        slot[act] = place[act]
+        slot[pas] = na2 + 1 + torch.arange(pas.numel(), device=self.device)
+
+        def block(flat: Tensor) -> Tensor:  # flat positions -> the active block (or the spare)
+            i, j = place[flat // n2], place[flat % n2]
+            return torch.where((i >= 0) & (j >= 0), i * na2 + j, na2 * na2)
+
+        matrix = {id(t): block(t) for t in
+                  [self._load_blocks[0], self._tcsc_positions, self._diag_blocks[0],
+                   self._farm_blocks[0]] + [st.blocks[0] for st in self._stators]}
+        rows_map = {id(t): slot[t] for t in
+                    [self._load_rows, self._farm_rows] + [st.rows for st in self._stators]}
+        bus_place = place[0::2] // 2
+        buses = {id(t): (bus_place[t] if bool((bus_place[t] >= 0).all()) else None)
+                 for t in (self.load_bus, self.farm_bus)}
+        r, c = self._tcsc_positions // n2, self._tcsc_positions % n2
+        cross = (place[r] >= 0) & is_fix[c]
+        tcsc_rhs = None
+        if bool(cross.any()):
+            v_fix = torch.where(cross, -self._v_fixed[c], 0.0)
+            tcsc_rhs = (torch.where(cross, slot[r], na2), v_fix)
+        whole = torch.cat((act, pas, fix))
+        order = None if torch.equal(whole, rows) else torch.argsort(whole)
+        part = _Partition(act, pas, fix, order, matrix, rows_map, buses, tcsc_rhs)
+        self._partitions[key] = part
+        return part
+
+    def _reduce(self, L: Tensor, part: _Partition, status: Tensor | None) -> _Reduction:
+        """The :class:`_Reduction` of the static matrix ``L`` (..., 4 n_bus^2) of the branch
+        ``status`` for ``part``."""
+        tcsc = None
+        if self.tcscs:
+            st = self._tcsc_status(status)[..., None]
+            tcsc = (self._tcsc_E * st, self._tcsc_Kg * st, self._tcsc_Kb * st)
+        n2 = 2 * self.n_bus
+        L = L.unflatten(-1, (n2, n2))
+        L_a = L.index_select(-2, part.act)
+        base = L_a.index_select(-1, part.act)
+        v_f = self._v_fixed.index_select(0, part.fix)
+        b_a = -(L_a.index_select(-1, part.fix) @ v_f)
+        spare = torch.zeros_like(b_a[..., :1])
+        if not part.pas.numel():
+            return _Reduction(part, torch.cat((base.flatten(-2), spare), -1),
+                              torch.cat((b_a, spare), -1), v_f, tcsc, None, None, None)
+        L_p = L.index_select(-2, part.pas)
+        L_ap = L_a.index_select(-1, part.pas)
+        N = torch.linalg.inv(L_p.index_select(-1, part.pas))
+        K = N @ L_p.index_select(-1, part.act)
+        b_p = -(L_p.index_select(-1, part.fix) @ v_f)
+        M_T = torch.cat(((L_ap @ N).mT, torch.zeros_like(N[..., :1])), -1)
+        return _Reduction(part, torch.cat(((base - L_ap @ K).flatten(-2), spare), -1),
+                          torch.cat((b_a, spare, b_p), -1), v_f, tcsc, M_T.contiguous(),
+                          N.mT.contiguous(), K.mT.contiguous())
+
+    def _reduction(self, status: Tensor | None, fault: Tensor | None) -> _Reduction:
         """The :class:`_Reduction` of the network in force (cached for the last few ``status``
-        and ``fault`` objects, which a simulation keeps between its events); None where every
-        bus is active."""
+        and ``fault`` objects, which a simulation keeps between its events); inside
+        ``torch.compile`` that of the free buses (:meth:`static_matrix`'s)."""
+        if torch.compiler.is_compiling():
+            self.static_matrix(status)
+            return self._L_static[2]
         key = (id(status), id(fault))
         hit = self._reductions.get(key)
         if hit is not None and hit[0] is status and hit[1] is fault:
@@ -911,19 +1036,7 @@ class GridModel:
         if fault is not None:
             size = fault.abs() if fault.is_complex() else fault.abs().sum(-1)
             active = active | (size.reshape(-1, self.n_bus) != 0).any(0)
-        reduction = None
-        if not bool(active.all()):
-            n2 = 2 * self.n_bus
-            rows = torch.arange(n2, device=self.device)
-            act, pas = rows[active.repeat_interleave(2)], rows[~active.repeat_interleave(2)]
-            L = self.static_matrix(status).unflatten(-1, (n2, n2))
-            L_ap, L_pa = L[..., act, :][..., pas], L[..., pas, :][..., act]
-            N = torch.linalg.inv(L[..., pas, :][..., pas])
-            K = N @ L_pa
-            reduction = _Reduction(
-                aa=(act[:, None] * n2 + act[None, :]).flatten(), act=act, pas=pas,
-                order=torch.argsort(torch.cat((act, pas))), C=L_ap @ K,
-                M_T=(L_ap @ N).mT.contiguous(), N_T=N.mT.contiguous(), K_T=K.mT.contiguous())
+        reduction = self._reduce(self.static_matrix(status), self._partition(active), status)
         if len(self._reductions) >= 8:
             self._reductions.clear()
         self._reductions[key] = (status, fault, reduction)
@@ -939,33 +1052,38 @@ class GridModel:
             cache[key] = torch.cat(list(indices))
         return cache[key]
 
-    def _tcsc_series(self, X_tcsc: Tensor | None, status: Tensor | None
-                     ) -> tuple[Tensor, Tensor, Tensor]:
-        """The series admittance ``g_s + j b_s = 1 / (r + j (x - X))`` of every TCSC branch and
-        the branches' status, each (..., n_tcsc) (``X`` default the TCSCs' ``X_0``)."""
-        k = self.tcsc_branch
+    def _tcsc_series(self, X_tcsc: Tensor | None) -> tuple[Tensor, Tensor]:
+        """The series admittance ``g_s + j b_s = 1 / (r + j (x - X))`` of every TCSC branch,
+        each (..., n_tcsc) (``X`` default the TCSCs' ``X_0``)."""
         X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
         x = self._tcsc_x - X
         z2 = self._tcsc_r * self._tcsc_r + x * x
-        st = self.br_status[k] if status is None else status[..., k]
-        return self._tcsc_r / z2, -x / z2, st
+        return self._tcsc_r / z2, -x / z2
+
+    def _tcsc_status(self, status: Tensor | None) -> Tensor:
+        """The TCSC branches' in-service flags (..., n_tcsc) in ``status`` (default the
+        system's)."""
+        return self.br_status[self.tcsc_branch] if status is None else status[
+            ..., self.tcsc_branch]
 
     def _tcsc_stamps(self, X_tcsc: Tensor | None, status: Tensor | None):
         """The four π admittances ``(g, b)`` (..., 4 n_tcsc) of every TCSC branch (its reactance
         ``x - X``), ``ff, ft, tf, tt`` each over the TCSCs, in the order of ``_tcsc_flat``."""
-        g_s, b_s, st = self._tcsc_series(X_tcsc, status)
+        g_s, b_s = self._tcsc_series(X_tcsc)
+        st = self._tcsc_status(status)
         gs, bs, st = _cat([g_s] * 4), _cat([b_s] * 4), _cat([st] * 4)  # four entries each
         g = (gs * self._tcsc_cg + bs * self._tcsc_dg) * st
         b = (gs * self._tcsc_cb + bs * self._tcsc_db + self._tcsc_eb) * st
         return g, b
 
-    def _tcsc_entries(self, X_tcsc: Tensor | None, status: Tensor | None) -> Tensor:
+    def _tcsc_entries(self, X_tcsc: Tensor | None, red: _Reduction) -> Tensor:
         """The same π admittances as entries of the real matrix, (..., 16 n_tcsc) in the order
-        of ``_tcsc_positions``: ``g_s K_g + b_s K_b + E`` times the branch status."""
-        g_s, b_s, st = self._tcsc_series(X_tcsc, status)
-        e = torch.addcmul(torch.addcmul(self._tcsc_E, g_s[..., None], self._tcsc_Kg),
-                          b_s[..., None], self._tcsc_Kb)
-        return (e * st[..., None]).flatten(-2)
+        of ``_tcsc_positions``: ``g_s K_g + b_s K_b + E``, the constants times the branches'
+        status in ``red``."""
+        g_s, b_s = self._tcsc_series(X_tcsc)
+        E, K_g, K_b = red.tcsc
+        return torch.addcmul(torch.addcmul(E, g_s[..., None], K_g), b_s[..., None],
+                             K_b).flatten(-2)
 
     def _block_positions(self, rows: Tensor, cols: Tensor) -> tuple[Tensor, Tensor]:
         """Flat positions (4 m,) of the 2x2 blocks at ``(rows, cols)`` in the (2n, 2n) real
@@ -1041,57 +1159,86 @@ class GridModel:
                 torch.cos(two_delta)[..., None], st.adm_Hc).flatten(-2)
         return _StatorTerms(sn, cs, Ed, Eq, src, entries)
 
-    def _with_injections(self, v: Tensor, net: _LinearNetwork, injections) -> _LinearNetwork:
-        """``net`` with the nonlinear injections linearised at ``v`` (..., n, 2):
+    def _with_injections(self, net: _LinearNetwork, voltages: Sequence[Tensor], injections
+                         ) -> tuple[Tensor, Tensor]:
+        """The active block and right-hand side of ``net`` with the nonlinear injections
+        linearised at their buses' ``voltages`` (one (..., m, 2) per injection):
         ``I(v_0 + dv) = I(v_0) + J dv`` puts ``-J`` into the matrix and ``I(v_0) - J v_0`` on
         the right-hand side. ``injections``: ``(buses (m,), blocks, rows, fn)`` with
         ``fn(v at those buses (..., m, 2)) -> (J (..., m, 4), I - J v (..., m, 2))``, the
         derivative of the injected current (entries ``00, 01, 10, 11``) and the linearisation's
-        constant (:meth:`_load_injection`, :meth:`powersys.farms.FarmGroup.injection`)."""
+        constant (:meth:`_load_injection`, :meth:`powersys.farms.FarmGroup.injection`); their
+        buses are active or fixed (whose rows go to the spare entries)."""
         if not injections:
-            return net
+            return net.A, net.r
+        part = net.red.part
         blocks, entries, rows, rhs = [], [], [], []
-        for bus, (pos, mask), row, fn in injections:
-            J_i, r_i = fn(v[..., bus, :])
-            blocks.append(pos)
+        for vb, (_, (pos, mask), row, fn) in zip(voltages, injections, strict=True):
+            J_i, r_i = fn(vb)
+            blocks.append(part.matrix[id(pos)])
             entries.append(-J_i.flatten(-2) * mask)
-            rows.append(row)
+            rows.append(part.rows[id(row)])
             rhs.append(r_i.flatten(-2) * mask[::2])
-        batch = _broadcast(net.J.shape[:-1], net.b.shape[:-1],
-                                       *(t.shape[:-1] for t in entries + rhs))
-        J = net.J.expand(*batch, net.J.shape[-1]).index_add(
+        batch = _broadcast(net.A.shape[:-1], net.r.shape[:-1],
+                           *(t.shape[:-1] for t in entries + rhs))
+        A = net.A.expand(*batch, net.A.shape[-1]).index_add(
             -1, self._joined(blocks), _cat(_expanded(entries, batch)))
-        b = net.b.expand(*batch, net.b.shape[-1]).index_add(
+        r = net.r.expand(*batch, net.r.shape[-1]).index_add(
             -1, self._joined(rows), _cat(_expanded(rhs, batch)))
-        return _LinearNetwork(J, b, net.reduction)
+        return A, r
 
-    def _solve(self, net: _LinearNetwork, detach_matrix: bool = False) -> Tensor:
-        """The bus voltages (..., n_bus, 2) of ``net``: LAPACK's LU eagerly, of the active
-        buses' rows only where ``net`` has a :class:`_Reduction`; inside ``torch.compile`` the
-        unrolled block elimination :func:`_block_solve` of every row, which the compiler fuses
-        with the rest of the step (LAPACK is a call per batch element there)."""
-        n, n2 = self.n_bus, 2 * self.n_bus
-        J = net.J.detach() if detach_matrix else net.J
-        if torch.compiler.is_compiling():
-            blocks = J.unflatten(-1, (n, 2, n, 2)).transpose(-3, -2)  # (..., n, n, 2, 2)
-            return _block_solve(blocks, net.b.unflatten(-1, (n, 2)))
-        red = net.reduction
-        if red is None:
-            return torch.linalg.solve(J.unflatten(-1, (n2, n2)), net.b[..., None])[..., 0].unflatten(
-                -1, (n, 2))
-        na2 = red.act.shape[0]
-        b_p = net.b.index_select(-1, red.pas)  # row vectors: the constants' products are mm
-        rhs = net.b.index_select(-1, red.act) - b_p @ red.M_T
-        v_a = torch.linalg.solve(J.index_select(-1, red.aa).unflatten(-1, (na2, na2)) - red.C,
-                                 rhs[..., None])[..., 0]
-        v_p = b_p @ red.N_T - v_a @ red.K_T
-        return torch.cat((v_a, v_p), -1).index_select(-1, red.order).unflatten(-1, (n, 2))
+    def _injection_voltages(self, net: _LinearNetwork, v_a: Tensor, injections
+                            ) -> list[Tensor]:
+        """The voltages (..., m, 2) at each injection's buses from the active ones ``v_a``
+        (..., 2 n_a) (all of them where an injection is at a fixed bus)."""
+        out, v = [], None
+        for bus, *_ in injections:
+            place = net.red.part.buses[id(bus)]
+            if place is not None:
+                out.append(v_a.unflatten(-1, (-1, 2)).index_select(-2, place))
+            else:
+                v = self._recover(net, v_a) if v is None else v
+                out.append(v[..., bus, :])
+        return out
 
     @staticmethod
-    def _residual(v: Tensor, net: _LinearNetwork) -> Tensor:
-        n2 = net.b.shape[-1]
-        Jv = (net.J.unflatten(-1, (n2, n2)) @ v.flatten(-2)[..., None])[..., 0]
-        return (Jv - net.b).unflatten(-1, (n2 // 2, 2))
+    def _solve(A: Tensor, r: Tensor) -> Tensor:
+        """The active buses' voltages (..., 2 n_a) solving the active block ``A`` (..., 4 n_a^2
+        + 1) for the right-hand side ``r`` (..., 2 n_a + 1) (each with its spare entry):
+        LAPACK's LU eagerly; inside ``torch.compile`` the unrolled block elimination
+        :func:`_block_solve`, which the compiler fuses with the rest of the step (LAPACK is a
+        call per batch element there)."""
+        na2 = r.shape[-1] - 1
+        M, rhs = A[..., :-1].unflatten(-1, (na2, na2)), r[..., :-1]
+        if torch.compiler.is_compiling():
+            na = na2 // 2
+            blocks = M.unflatten(-1, (na, 2)).unflatten(-3, (na, 2)).transpose(-3, -2)
+            return _block_solve(blocks, rhs.unflatten(-1, (na, 2))).flatten(-2)
+        return torch.linalg.solve(M, rhs[..., None])[..., 0]
+
+    @staticmethod
+    def _residual(A: Tensor, r: Tensor, v_a: Tensor) -> Tensor:
+        """``A v_a - r`` (..., 2 n_a + 1), its spare entry 0 (the active rows' residual of the
+        whole network when the other voltages are those :meth:`_recover` gives)."""
+        na2 = v_a.shape[-1]
+        Av = (A[..., :-1].unflatten(-1, (na2, na2)) @ v_a[..., None])[..., 0]
+        return torch.cat((Av - r[..., :-1], torch.zeros_like(r[..., :1]).expand_as(Av[..., :1])),
+                         -1)
+
+    def _recover(self, net: _LinearNetwork, v_a: Tensor) -> Tensor:
+        """All bus voltages (..., n_bus, 2) from the active ones ``v_a`` (..., 2 n_a): the
+        passive ones ``v_p = N b_p' - K v_a`` and the fixed ones."""
+        red = net.red
+        parts = [v_a]
+        if net.b_p is not None:
+            parts.append(net.b_p @ red.N_T - v_a @ red.K_T)
+        if red.v_f.numel():
+            parts.append(red.v_f)
+        batch = _broadcast(*(p.shape[:-1] for p in parts))
+        v = _cat(_expanded(parts, batch))
+        if red.part.order is not None:
+            v = v.index_select(-1, red.part.order)
+        return v.unflatten(-1, (self.n_bus, 2))
 
     def solve_network(self, v0: Tensor, net: _LinearNetwork, injections: Sequence = (), *,
                       iterations: int | None = None, tol: float | None = None,
@@ -1108,28 +1255,33 @@ class GridModel:
         An element that has not converged after ``max_iter`` steps raises
         :class:`NetworkSolveError` (``on_failure="raise"``), or with ``on_failure="flag"`` keeps
         its start ``v0`` and the call returns ``(v, converged)``, ``converged`` bool (...).
+        Only the active rows are iterated (:class:`_Reduction`); the other voltages follow.
         """
         if on_failure not in ("raise", "flag"):
             raise ValueError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
+        start = [v0[..., bus, :] for bus, *_ in injections]
         if iterations is not None:
             if not injections:  # linear: the first step is the solution
-                return self._solve(net)
-            v = v0
-            for _ in range(iterations):
-                v = self._solve(self._with_injections(v, net, injections))
-            return v
+                return self._recover(net, self._solve(net.A, net.r))
+            voltages = start
+            for k in range(iterations):
+                if k:
+                    voltages = self._injection_voltages(net, v_a, injections)
+                v_a = self._solve(*self._with_injections(net, voltages, injections))
+            return self._recover(net, v_a)
         tol = tol if tol is not None else (1e-12 if self.dtype == torch.float64 else 1e-5)
+        v_start = v0.flatten(-2).index_select(-1, net.red.part.act)
         with torch.no_grad():
-            v = v0.detach()
+            v_a, voltages = v_start.detach(), [v.detach() for v in start]
             for _ in range(max_iter):
-                lin = self._with_injections(v, net, injections)
-                F = self._residual(v, lin)
-                done = F.abs().flatten(-2).amax(-1) < tol  # per element (NaN: not done)
+                A, r = self._with_injections(net, voltages, injections)
+                F = self._residual(A, r, v_a)
+                done = F.abs().amax(-1) < tol  # per element (NaN: not done)
                 if bool(done.all()):
                     break
                 # the residual form (iterative refinement) reaches the rounding floor
-                step = self._solve(_LinearNetwork(lin.J, F.flatten(-2), lin.reduction))
-                v = torch.where(done[..., None, None], v, v - step)
+                v_a = torch.where(done[..., None], v_a, v_a - self._solve(A, F))
+                voltages = self._injection_voltages(net, v_a, injections)
             if not bool(done.all()):
                 worst = float(F.abs().nan_to_num(math.inf).amax())
                 if on_failure == "raise":
@@ -1137,11 +1289,11 @@ class GridModel:
                         f"the network solution did not converge in {max_iter} Newton "
                         f"iterations for {int((~done).sum())} of {done.numel()} batch "
                         f"element(s) (largest mismatch {worst:.3g} pu): a voltage collapse?")
-                v = torch.where(done[..., None, None], v, v0.detach().expand_as(v))
-        lin = self._with_injections(v, net, injections)
-        step = self._solve(_LinearNetwork(lin.J, self._residual(v, lin).flatten(-2),
-                                          lin.reduction), detach_matrix=True)
-        v = v - step
+                v_a = torch.where(done[..., None], v_a, v_start.detach().expand_as(v_a))
+                voltages = self._injection_voltages(net, v_a, injections)
+        A, r = self._with_injections(net, voltages, injections)
+        v_a = v_a - self._solve(A.detach(), self._residual(A, r, v_a))
+        v = self._recover(net, v_a)
         if on_failure == "flag":
             v = torch.where(done[..., None, None], v, v0.expand_as(v))
             return v, done
