@@ -29,7 +29,9 @@ ranks last), and the mean rank over the held-out cells (these twelve and the tur
 Carlo's three regimes, ranked by the median rms Δω of ``turbulence.json``) is set beside the
 mean rank over Table 4's cells (the +10 % P_m step and the 100 ms fault at bus m, the ANFIS
 rows' training types, and the 2 m/s gust). Writes ``heldout.json``, ``heldout.md`` and
-``fig_heldout.png`` under ``--out``.
+``fig_heldout.png`` under ``--out``. Beside the main six controllers it scores the two rows of
+:mod:`experiments.tcsc_signals` (the TCSC's lead-lag on the local line power and on the speed
+through a 100 ms delay), which it tunes first (also writing ``tcsc_signals.json``).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ import torch  # noqa: E402
 from powersys import GridModel, StudyCase, simulate_system  # noqa: E402
 from powersys.cases import study_smib  # noqa: E402
 from powersys.metrics import first_swing, itae, max_abs, settling_time  # noqa: E402
-from powersys.signals import Loop, Speed  # noqa: E402
+from powersys.signals import Loop, Signal, Speed  # noqa: E402
 from powersys.transient import (  # noqa: E402
     BranchTrip,
     BusFault,
@@ -60,6 +62,8 @@ from powersys.transient import (  # noqa: E402
     VoltageReferenceStep,
 )
 
+from . import tcsc_signals  # noqa: E402
+from .config import StudyConfig  # noqa: E402
 from .report import load_controllers, write_json  # noqa: E402
 from .turbulence import CONTROLLERS  # noqa: E402
 
@@ -115,18 +119,23 @@ def events(cfg: HeldOutConfig, case: StudyCase) -> dict[str, list]:
     }
 
 
-def _loops(pss, tcsc) -> list[Loop]:
-    return [Loop(ctrl, Speed("G1"), port, name=label)
-            for ctrl, port, label in ((pss, "G1.exciter", "PSS"), (tcsc, "TCSC", "POD"))
+def _loops(pss, tcsc, tcsc_signal: Signal) -> list[Loop]:
+    return [Loop(ctrl, signal, port, name=label)
+            for ctrl, signal, port, label in ((pss, Speed("G1"), "G1.exciter", "PSS"),
+                                              (tcsc, tcsc_signal, "TCSC", "POD"))
             if ctrl is not None]
 
 
-def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase) -> tuple[dict, dict]:
-    """Every scenario at every regime for one controller: ``({scenario: {metric: (regimes,)
-    array}}, {scenario: {"t", "domega"}})``, NaN where the run lost synchronism."""
+def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
+                   tcsc_signal: Signal | None = None) -> tuple[dict, dict]:
+    """Every scenario at every regime for one controller (the TCSC controller fed
+    ``tcsc_signal``, default the speed deviation without delay, as in the study): ``({scenario:
+    {metric: (regimes,) array}}, {scenario: {"t", "domega"}})``, NaN where the run lost
+    synchronism."""
     system = study_smib(case, P=cfg.P, Vt=cfg.Vt, double_circuit=True,
                         tcsc_section=cfg.tcsc_section)
-    model = GridModel(system, loops=_loops(pss, tcsc))
+    signal = Speed("G1") if tcsc_signal is None else tcsc_signal
+    model = GridModel(system, loops=_loops(pss, tcsc, signal))
     wind = torch.tensor(cfg.wind_speeds, dtype=torch.float64)[:, None]
     op = model.operating_point(model.power_flow(wind_speed=wind))
     scores, traces = {}, {}
@@ -175,9 +184,11 @@ def mean_ranks(cells: list[dict[str, float]]) -> dict[str, float]:
 
 
 def heldout_runs(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None = None,
-                 threads: int | None = None) -> tuple[dict, dict]:
-    """Every controller of :data:`~experiments.turbulence.CONTROLLERS` found in
-    ``controllers`` (name -> ``(pss, tcsc)``) on every scenario and regime.
+                 threads: int | None = None, tcsc_signals: dict[str, Signal] | None = None
+                 ) -> tuple[dict, dict]:
+    """Every controller of ``controllers`` (name -> ``(pss, tcsc)``) on every scenario and
+    regime, the TCSC controllers fed the speed deviation unless ``tcsc_signals`` names another
+    signal for them.
 
     ``threads`` sets torch's thread count first (for a worker process). Returns ``(results,
     traces)``: ``results = {controller: {scenario: {regime: {metric: value, "lost": bool}}}}``,
@@ -189,9 +200,9 @@ def heldout_runs(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None =
     regimes = [f"{v:g} m/s" for v in cfg.wind_speeds]
     results: dict = {}
     traces: dict = {}
-    for name in (n for n in CONTROLLERS if n in controllers):
+    for name, (pss, tcsc) in controllers.items():
         start = time.monotonic()
-        scores, tr = run_controller(*controllers[name], cfg, case)
+        scores, tr = run_controller(pss, tcsc, cfg, case, (tcsc_signals or {}).get(name))
         results[name] = {s: {r: {k: (bool(v[i]) if k == "lost" else float(v[i]))
                                  for k, v in cols.items()}
                              for i, r in enumerate(regimes)}
@@ -204,37 +215,34 @@ def heldout_runs(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None =
 
 def ranking(results: dict, cfg: HeldOutConfig, table4: dict | None = None,
             turbulence: dict | None = None) -> dict:
-    """The mean ranks of :func:`heldout_runs`' ``results``: ``{"held_out": {controller: mean
-    rank}, "cells", "metric"}`` and, with ``table4`` (``table4_time_domain.json``'s content),
-    ``"table4"`` and ``"table4_cells"``; ``turbulence`` (``turbulence.json``'s) adds its three
-    regimes to the held-out cells."""
+    """The mean ranks of :func:`heldout_runs`' ``results`` (lower ITAE of Δω, better rank).
+
+    Returns ``{"held_out": {controller: mean rank}, "cells"}`` over the four held-out
+    disturbances at every regime and every controller of ``results``; ``"held_out_turbulence"``
+    and ``"turbulence_cells"`` with the three regimes of ``turbulence`` (``turbulence.json``'s
+    content, ranked by the median rms Δω) added, over the controllers it has (the study's main
+    six); ``"table4"`` and ``"table4_cells"`` over ``table4``'s cells (``table4_time_domain.json``'s
+    content, or any dict of the same shape) for the controllers it has.
+    """
     names = list(results)
     regimes = [f"{v:g} m/s" for v in cfg.wind_speeds]
-    cells = {f"{s} @ {r}": {n: results[n][s][r]["itae"] for n in names}
-             for s in SCENARIOS for r in regimes}
+    cells = [{n: results[n][s][r]["itae"] for n in names} for s in SCENARIOS for r in regimes]
+    out = {"held_out": mean_ranks(cells), "cells": len(cells), "metric": "ITAE of Δω"}
     if turbulence is not None:
         res = turbulence["results"]
-        for r in regimes:
-            if all(n in res and r in res[n] for n in names):
-                cells[f"turbulence @ {r}"] = {n: res[n][r]["domega_rms_e4"]["median"]
-                                              for n in names}
-    out = {"held_out": mean_ranks(list(cells.values())), "cells": len(cells),
-           "metric": "ITAE of Δω (turbulence: median rms Δω)"}
+        have = [n for n in names if n in res and all(r in res[n] for r in regimes)]
+        if have:
+            sub = [{n: c[n] for n in have} for c in cells]
+            sub += [{n: res[n][r]["domega_rms_e4"]["median"] for n in have} for r in regimes]
+            out["held_out_turbulence"] = mean_ranks(sub)
+            out["turbulence_cells"] = len(sub)
     if table4 is not None:
-        t4 = [{n: _finite(table4[n][r][d]["itae"]) for n in names}
+        have = [n for n in names if n in table4]
+        t4 = [{n: _finite(table4[n][r][d]["itae"]) for n in have}
               for d in TABLE4 for r in regimes]
         out["table4"] = mean_ranks(t4)
         out["table4_cells"] = len(t4)
     return out
-
-
-def heldout_study(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None = None,
-                  table4: dict | None = None, turbulence: dict | None = None
-                  ) -> tuple[dict, dict]:
-    """:func:`heldout_runs` and :func:`ranking` in one: ``(study, traces)`` with ``study =
-    {"config", "scenarios", "table4_disturbances", "results", "ranking"}``."""
-    results, traces = heldout_runs(controllers, cfg, case)
-    return assemble(results, cfg, table4, turbulence), traces
 
 
 def assemble(results: dict, cfg: HeldOutConfig, table4: dict | None = None,
@@ -257,16 +265,20 @@ def heldout_markdown(study: dict) -> str:
     results, ranking = study["results"], study["ranking"]
     names = list(results)
     regimes = list(next(iter(results.values()))[next(iter(SCENARIOS))])
+    t4, turb = ranking.get("table4", {}), ranking.get("held_out_turbulence", {})
     lines = ["## Ranking (mean rank, 1 = best)", "",
-             f"Held-out: {ranking['cells']} cells ({ranking['metric']}); Table 4: "
+             f"Held-out: the {ranking['cells']} cells of the four disturbances x regimes "
+             f"({ranking['metric']}); with turbulence: those and the turbulence Monte Carlo's "
+             "three regimes (median rms Δω), for the controllers it ran; Table 4: "
              f"{ranking.get('table4_cells', 0)} cells (ITAE of Δω: the +10 % P_m step and the "
-             "fault at bus m, in-sample for the ANFIS rows, and the gust).", "",
-             "| controller | held-out (out-of-sample) | Table 4 (in-sample for the ANFIS rows) |",
-             "|---|---|---|"]
-    t4 = ranking.get("table4", {})
+             "100 ms fault at bus m, the types the ANFIS rows were trained on, and the gust).",
+             "",
+             "| controller | held-out | held-out + turbulence | Table 4 (in-sample for the "
+             "ANFIS rows) |", "|---|---|---|---|"]
     for n in sorted(names, key=lambda n: ranking["held_out"][n]):
-        t4_text = f"{t4[n]:.2f}" if n in t4 else "-"
-        lines.append(f"| {n} | {ranking['held_out'][n]:.2f} | {t4_text} |")
+        lines.append(f"| {n} | {ranking['held_out'][n]:.2f} | "
+                     + (f"{turb[n]:.2f}" if n in turb else "-") + " | "
+                     + (f"{t4[n]:.2f}" if n in t4 else "-") + " |")
     lines += ["", "Per disturbance (out-of-sample for every design), each cell: ITAE of Δω "
               "[1e-3 pu s²] / Δω settling time (2 % of its peak) [s] / first swing of Δδ [deg] "
               "/ E_fd range [pu]."]
@@ -339,12 +351,19 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
     loaded = load_controllers(args.out / "controllers.json")
-    controllers = {name: (c["pss"], c["tcsc"]) for name, c in loaded.items()}
+    controllers = {name: (loaded[name]["pss"], loaded[name]["tcsc"]) for name in CONTROLLERS
+                   if name in loaded}
     cfg = HeldOutConfig.quick() if args.quick else HeldOutConfig()
-    study, traces = heldout_study(controllers, cfg, table4=_read(args.out / "table4_time_domain.json"),
-                                  turbulence=_read(args.out / "turbulence.json"))
+    study_cfg = StudyConfig.quick_mode() if args.quick else StudyConfig()
+    signal_rows, results, traces = tcsc_signals.signals_and_heldout(study_cfg, cfg, controllers)
+    table4 = _read(args.out / "table4_time_domain.json")
+    study = assemble(results, cfg, None if table4 is None
+                     else table4 | tcsc_signals.table4_entries(signal_rows),
+                     _read(args.out / "turbulence.json"))
     paths = write(study, traces, args.out)
-    print("the held-out test family: " + ", ".join(str(p) for p in paths))
+    paths.append(write_json(args.out / "tcsc_signals.json", signal_rows))
+    print("the held-out test family and the TCSC signal rows: "
+          + ", ".join(str(p) for p in paths))
     return 0
 
 

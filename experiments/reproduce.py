@@ -11,7 +11,9 @@ Writes: ``report.md``, ``summary.json``, ``table2_eigenvalues.json``, ``table3_p
 ``table4_time_domain.{json,csv}``, ``table4_cct.json``, ``robustness.json``, ``farm_types.json``,
 ``controllers.json`` (reloadable with :func:`experiments.report.load_controllers`),
 ``modal_tables.txt``, ``turbulence.{json,md}`` (:mod:`experiments.turbulence`), ``heldout.{json,md}``
-(:mod:`experiments.heldout`: the held-out test family) and the PNG figures.
+(:mod:`experiments.heldout`: the held-out test family), ``tcsc_signals.json``
+(:mod:`experiments.tcsc_signals`: the TCSC controller on a local and on a delayed signal) and the
+PNG figures.
 
 The results are all-or-nothing: ``--out`` is checked (a directory, or a path that can be created,
 in a writable parent) before any computation; every file is written into a temporary sibling
@@ -53,7 +55,15 @@ from powersys.controllers import controller_to_dict  # noqa: E402
 from powersys.simulate import standard_disturbances  # noqa: E402
 from torchanfis import plot_membership, rule_strings  # noqa: E402
 
-from . import evaluate, figures, heldout, refinement, report, turbulence  # noqa: E402
+from . import (  # noqa: E402
+    evaluate,
+    figures,
+    heldout,
+    refinement,
+    report,
+    tcsc_signals,
+    turbulence,
+)
 from .config import CONTROLLERS, MAIN_FARM, StudyConfig, farm_case  # noqa: E402
 from .design import design_all, design_parameters, study_operating_points  # noqa: E402
 
@@ -342,11 +352,12 @@ def _study(cfg: StudyConfig, t_start: float,
                                      torch.get_num_threads()) if pool else None
                    for farm in cfg.farm_variants}
         held_cfg = heldout.HeldOutConfig.quick() if cfg.quick else heldout.HeldOutConfig()
-        held_job = (pool.submit(heldout.heldout_runs, main_and_robust(ctrls), held_cfg, None,
-                                torch.get_num_threads()) if pool else None)
+        held_job = (pool.submit(tcsc_signals.signals_and_heldout, cfg, held_cfg,
+                                main_and_robust(ctrls), torch.get_num_threads())
+                    if pool else None)
         if pool:
-            _log(f"farm types {list(cfg.farm_variants)} and the held-out test family: "
-                 "evaluated in a worker process")
+            _log(f"farm types {list(cfg.farm_variants)}, the TCSC controller on realistic "
+                 "signals and the held-out test family: evaluated in a worker process")
         _log("Table 2: eigen-analysis")
         eigen = evaluate.eigen_table(ctrls, ops, cfg)
         _log("Table 4: time-domain simulations")
@@ -360,11 +371,15 @@ def _study(cfg: StudyConfig, t_start: float,
             ctrls, turbulence.TurbulenceConfig.quick() if cfg.quick
             else turbulence.TurbulenceConfig())
         if held_job is None:
-            _log("the held-out test family (experiments.heldout)")
-            held_results, held_traces = heldout.heldout_runs(main_and_robust(ctrls), held_cfg)
+            _log("the TCSC controller on realistic signals (experiments.tcsc_signals) and the "
+                 "held-out test family (experiments.heldout)")
+            signal_rows, held_results, held_traces = tcsc_signals.signals_and_heldout(
+                cfg, held_cfg, main_and_robust(ctrls))
         else:
-            held_results, held_traces = held_job.result()
-        held = heldout.assemble(held_results, held_cfg, table4=scores, turbulence=turb)
+            signal_rows, held_results, held_traces = held_job.result()
+        held = heldout.assemble(held_results, held_cfg,
+                                table4=scores | tcsc_signals.table4_entries(signal_rows),
+                                turbulence=turb)
         for name in sorted(held["ranking"]["held_out"], key=held["ranking"]["held_out"].get):
             _log(f"held-out mean rank {held['ranking']['held_out'][name]:.2f} "
                  f"(Table 4: {held['ranking']['table4'][name]:.2f}): {name}")
@@ -468,6 +483,7 @@ def _study(cfg: StudyConfig, t_start: float,
             fig.savefig(out / name, dpi=110)
         written += turbulence.write(turb, out)
         written += heldout.write(held, held_traces, out)
+        written.append(report.write_json(out / "tcsc_signals.json", signal_rows))
         return [p.name for p in written] + ["modal_tables.txt", "report.md", *figs]
 
     return summary, write

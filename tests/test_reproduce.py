@@ -16,7 +16,7 @@ EXPECTED = ["summary.json", "table2_eigenvalues.json", "table3_parameters.json",
             "fig_root_locus.png", "fig_ga_convergence.png", "fig_wind_power_curve.png",
             "fig_robustness.png", "refinement.json", "fig_refinement.png", "fig_end_to_end.png",
             "turbulence.json", "turbulence.md", "fig_turbulence.png", "heldout.json",
-            "heldout.md", "fig_heldout.png"]
+            "heldout.md", "fig_heldout.png", "tcsc_signals.json"]
 #: the rows beyond the paper's: the baselines and ablations (one of the last two parallel rows,
 #: whichever of the GA and the end-to-end design lost on the validation scenarios)
 EXTRA_ROWS = ["CPSS (Kundur)", "GA-LL (robust)", "ANFIS-PSS (linearised)",
@@ -184,30 +184,60 @@ def test_turbulence_monte_carlo_has_every_main_controller_and_regime(quick_run):
 
 
 def test_heldout_family_ranks_every_main_controller_on_every_cell(quick_run):
-    """The held-out test family: every main controller on the four disturbances at every
-    regime; the mean ranks recomputed from the JSON's cells (ITAE of Δω, a lost run last, the
-    turbulence cells by median rms Δω) equal the stored ones, and the ranks of n controllers
-    average (n + 1) / 2 (ranks are a permutation in every cell)."""
+    """The held-out test family: every main controller and both TCSC signal rows on the four
+    disturbances at every regime; the mean ranks recomputed from the JSON's cells (ITAE of Δω,
+    a lost run last; with the turbulence cells by median rms Δω for the main six) equal the
+    stored ones, and the ranks of n controllers average (n + 1) / 2 (ranks are a permutation
+    in every cell)."""
     from experiments.heldout import SCENARIOS, mean_ranks
+    from experiments.tcsc_signals import SIGNALS
     from experiments.turbulence import CONTROLLERS as MAIN
 
     study = json.loads((quick_run / "heldout.json").read_text())
     turb = json.loads((quick_run / "turbulence.json").read_text())
     results, ranking = study["results"], study["ranking"]
-    assert list(results) == list(MAIN)
+    every = [*MAIN, *SIGNALS]
+    assert list(results) == every
     regimes = [f"{v:g} m/s" for v in study["config"]["wind_speeds"]]
-    cells = [{n: results[n][s][r]["itae"] for n in MAIN} for s in SCENARIOS for r in regimes]
-    cells += [{n: turb["results"][n][r]["domega_rms_e4"]["median"] for n in MAIN}
-              for r in regimes]
-    assert ranking["cells"] == len(cells) == 5 * len(regimes)
-    again = mean_ranks(cells)
-    for n in MAIN:
-        assert ranking["held_out"][n] == pytest.approx(again[n], abs=1e-12)
-    n = len(MAIN)
-    assert sum(ranking["held_out"].values()) / n == pytest.approx((n + 1) / 2)
-    assert sum(ranking["table4"].values()) / n == pytest.approx((n + 1) / 2)
-    for n_ in MAIN:
+    cells = [{n: results[n][s][r]["itae"] for n in every} for s in SCENARIOS for r in regimes]
+    assert ranking["cells"] == len(cells) == 4 * len(regimes)
+    with_turb = [{n: c[n] for n in MAIN} for c in cells]
+    with_turb += [{n: turb["results"][n][r]["domega_rms_e4"]["median"] for n in MAIN}
+                  for r in regimes]
+    for key, ref, names in (("held_out", mean_ranks(cells), every),
+                            ("held_out_turbulence", mean_ranks(with_turb), MAIN)):
+        assert set(ranking[key]) == set(names)
+        for n in names:
+            assert ranking[key][n] == pytest.approx(ref[n], abs=1e-12)
+        k = len(names)
+        assert sum(ranking[key].values()) / k == pytest.approx((k + 1) / 2)
+    assert set(ranking["table4"]) == set(every)
+    for n_ in every:
         for s in SCENARIOS:
             for r in regimes:
                 e = results[n_][s][r]
                 assert e["lost"] or e["itae"] > 0.0
+
+
+def test_tcsc_signal_rows_reproduce_their_damping_and_the_study_ga_ll(quick_run):
+    """tcsc_signals.json: each tuned row's ζ_min recomputed from its stored parameters on the
+    general model (its loop rebuilt from the JSON) equals the stored one; the study's GA-LL
+    run through the general model's simulator scores Table 4's ITAE of Δω as the SMIB
+    simulator did (table4_time_domain.json) to 1e-6 relative."""
+    import torch
+
+    from experiments import tcsc_signals as ts
+
+    cfg = StudyConfig.quick_mode()
+    rows = json.loads((quick_run / "tcsc_signals.json").read_text())
+    system, flow = ts.study_flows(cfg)
+    for name, signal in ts.SIGNALS.items():
+        x = torch.tensor([rows[name][n] for n in ts.NAMES], dtype=torch.float64)
+        zeta = ts.zeta_min(system, flow, [ts.tcsc_loop(ts.leadlag(x, cfg), signal)])
+        assert zeta == pytest.approx(rows[name]["zeta_min"], rel=1e-9, abs=1e-12)
+    table4 = json.loads((quick_run / "table4_time_domain.json").read_text())
+    for regime, entries in rows["GA-LL"]["table4"].items():
+        for d, e in entries.items():
+            ref = table4["GA-LL"][regime][d]
+            if not (e["lost"] or ref["unstable"]):
+                assert e["itae"] == pytest.approx(ref["itae"], rel=1e-6)
