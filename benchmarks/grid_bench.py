@@ -5,7 +5,9 @@ Two measurements, CPU time of this process on one torch thread, interleaved roun
 1. **The study SMIB, general vs SMIB code**: ``simulate_system`` of
    ``GridModel(cases.study_smib())`` against ``powersys.simulate`` of the SMIB ``ClosedLoop``,
    the same equations (``tests/test_grid.py`` checks them equal), ``--batch`` operating points
-   (default 162, the GA's population), a +5 % torque step, ``--t-smib`` seconds at 5 ms.
+   (default 162, the GA's population), a +5 % torque step, ``--t-smib`` seconds at 5 ms; and the
+   general model of the study SMIB with its type-3 farm (``cases.study_smib(StudyCase())``,
+   its network solved by Newton iterations), the same run.
 2. **Kundur's two-area system** (EXST1 exciters): ``--batch`` operating points (the loads
    scaled 0.95-1.05), Kundur's fault (bus 8, 100 ms, one 7-8 circuit tripped) at 1 ms for
    ``--t-two-area`` seconds, reported per simulated second; and, with ``--andes``, ANDES's TDS
@@ -75,6 +77,18 @@ def smib_pair(batch: int, t_end: float):
     return smib, general, smib_compiled, general_compiled
 
 
+def smib_farm_run(batch: int, t_end: float):
+    """The general model of the study SMIB with its farm, as a zero-argument callable."""
+    P = torch.linspace(0.7, 1.0, batch, dtype=torch.float64)
+    model = ps.GridModel(study_smib(ps.StudyCase()))
+    op = model.operating_point(model.power_flow(P_gen=P[:, None]))
+
+    def run():
+        ps.simulate_system(op, [TorqueStep("G1", 0.1, 0.045)], t_end=t_end, dt=0.005)
+
+    return run
+
+
 def two_area_run(batch: int, t_end: float):
     system = two_area(exciter="exst1")
     model = ps.GridModel(system)
@@ -118,14 +132,16 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     smib, general, smib_c, general_c = smib_pair(args.batch, args.t_smib)
+    farm = smib_farm_run(args.batch, args.t_smib)
     two = two_area_run(args.batch, args.t_two_area)
-    smib(), general(), two()  # warm-up
+    smib(), general(), farm(), two()  # warm-up
     if args.compile:
         smib_c(), general_c()  # the compilations
-    t_smib, t_gen, t_two, t_smib_c, t_gen_c = [], [], [], [], []
+    t_smib, t_gen, t_farm, t_two, t_smib_c, t_gen_c = [], [], [], [], [], []
     for _ in range(args.rounds):
         t_smib.append(_cpu(smib))
         t_gen.append(_cpu(general))
+        t_farm.append(_cpu(farm))
         t_two.append(_cpu(two))
         if args.compile:
             t_smib_c.append(_cpu(smib_c))
@@ -137,6 +153,7 @@ def main(argv=None) -> dict:
         "smib": {"t_end_s": args.t_smib, "dt_s": 0.005, "smib_code_cpu_s": t_smib,
                  "general_cpu_s": t_gen, "general_over_smib": ratios,
                  "median_ratio": statistics.median(ratios)},
+        "smib_farm": {"t_end_s": args.t_smib, "dt_s": 0.005, "general_cpu_s": t_farm},
         "two_area": {"t_end_s": args.t_two_area, "dt_s": 0.001, "cpu_s": t_two,
                      "cpu_s_per_simulated_s": statistics.median(t_two) / args.t_two_area},
     }
@@ -155,6 +172,7 @@ def main(argv=None) -> dict:
         f"{statistics.median(t_smib):.3f} s |",
         f"| SMIB, general code, same | {statistics.median(t_gen):.3f} s "
         f"(ratio {out['smib']['median_ratio']:.1f}, range {min(ratios):.1f}-{max(ratios):.1f}) |",
+        f"| SMIB with its type-3 farm, general code, same | {statistics.median(t_farm):.3f} s |",
         f"| two-area (EXST1), {args.batch} systems, per simulated second at 1 ms | "
         f"{out['two_area']['cpu_s_per_simulated_s']:.1f} s |",
     ]
