@@ -186,6 +186,7 @@ class _Partition:
     flat positions in the (2n, 2n) matrix to positions in the active block (row-major) with one
     spare entry after it, where every entry outside the block goes; ``rows`` maps its constant
     row positions to the right-hand side ``cat(b_a, spare, b_p)``, the fixed rows to the spare.
+    The fault shunts enter at ``fault_buses`` only (active buses), the others being zero.
     """
 
     act: Tensor  # rows (2 n_a,) of the active buses
@@ -198,6 +199,8 @@ class _Partition:
     # the TCSC entries in an active row and a fixed column: their right-hand-side positions and
     # the fixed voltage they multiply, negated (0 elsewhere); None where there are none
     tcsc_rhs: tuple[Tensor, Tensor] | None
+    fault_buses: Tensor  # (n_fb,) the buses whose fault shunts enter the equations
+    fault_blocks: Tensor  # (4 n_fb,) their diagonal blocks' positions in the active block
 
 
 @dataclass
@@ -665,8 +668,7 @@ class GridModel:
         n = self.n_bus
         self._tcsc_flat = torch.cat([f * n + f, f * n + t, t * n + f, t * n + t])
         self._Y_static: tuple[Tensor | None, Tensor | None] = (None, None)
-        self._L_static: tuple[Tensor | None, Tensor | None, _Reduction | None] = (None, None,
-                                                                                  None)
+        self._L_static: tuple[Tensor | None, Tensor | None] = (None, None)
         g = [0.0] * self.n_bus
         bsh = [0.0] * self.n_bus
         for s in sys.shunts:
@@ -686,8 +688,6 @@ class GridModel:
         fixed = torch.zeros(self.n_bus, dtype=torch.bool, device=self.device)
         fixed[self.inf_bus] = True
         self.fixed_bus = fixed
-        all_buses = torch.arange(self.n_bus, device=self.device)
-        self._diag_blocks = self._block_positions(all_buses, all_buses)
         self._load_blocks = self._block_positions(self.load_bus, self.load_bus)
         f, t = self.br_from[self.tcsc_branch], self.br_to[self.tcsc_branch]
         self._prepare_tcsc_stamps()
@@ -711,7 +711,7 @@ class GridModel:
             (k, col) for k, col in ((1, 1), (0, 2))
             if bool((self.load_pmix[:, col] != 0).any() or (self.load_qmix[:, col] != 0).any()))
         # the buses whose blocks of the network matrix change between evaluations (without a
-        # fault); the others are eliminated once per branch status and fault (_reduction)
+        # fault); the others are eliminated once per branch status and faulted buses (_reduction)
         active = torch.zeros(self.n_bus, dtype=torch.bool, device=self.device)
         for buses in (self.load_bus, self.farm_bus, self.br_from[self.tcsc_branch],
                       self.br_to[self.tcsc_branch]):
@@ -720,10 +720,13 @@ class GridModel:
             if st.salient:
                 active[self.gen_bus[members]] = True
         self._active_buses = active & ~fixed
-        self._partitions: dict[tuple[bool, ...], _Partition] = {}
+        self._partitions: dict[tuple[tuple[bool, ...], tuple[bool, ...]], _Partition] = {}
         self._reductions: dict[tuple[int, int], tuple[Any, Any, _Reduction]] = {}
-        #: inside torch.compile every free bus is active (a fault may be at any of them)
-        self._free_partition = self._partition(~fixed)
+        #: the partition of a compiled step not prepared for its fault buses: every free bus
+        #: active, since its fault input may be non-zero at any of them
+        self._free_partition = self._partition(~fixed, ~fixed)
+        #: the branch status and reduction a compiled step solves (prepare_compiled_step)
+        self._compiled_network: tuple[Tensor | None, _Reduction] | None = None
 
     def _prepare_tcsc_stamps(self) -> None:
         """Constants of the TCSC branches' π admittances: each of the four entries ``ff, ft,
@@ -868,16 +871,14 @@ class GridModel:
         The real (2 n_bus, 2 n_bus) matrix of the bus admittances, flattened (..., 4 n_bus^2),
         the infinite buses' rows identities, plus the constant stator admittances of the
         machines without saliency. Cached for the last ``status`` object (a simulation keeps
-        it between its events; statuses are never changed in place), with the reduction to the
-        free buses that a compiled step solves: the simulator calls it after every change of
-        topology, so that a compiled step finds both cached.
+        it between its events; statuses are never changed in place).
 
         Parameters
         ----------
         status : Tensor, shape (..., n_branch), optional
             Branch in-service flags (default: the system's).
         """
-        cached_status, cached, _ = self._L_static
+        cached_status, cached = self._L_static
         if cached is not None and status is cached_status:
             return cached
         Y = self._static_admittance(status)
@@ -890,14 +891,53 @@ class GridModel:
         for st in self._stators:
             if not st.salient:
                 L = L.index_add(-1, st.blocks[0], st.adm_base.flatten())
-        self._L_static = (status, L, self._reduce(L, self._free_partition, status))
+        self._L_static = (status, L)
         return L
 
+    def prepare_compiled_step(self, status: Tensor | None = None,
+                              fault_buses: Sequence[str] | None = None) -> None:
+        """Build the reduced network that :meth:`rates` solves inside ``torch.compile`` for
+        the branch ``status``, with fault shunts possible at ``fault_buses`` only.
+
+        A compiled step cannot choose its active buses from the values of its ``fault`` input,
+        so they are fixed here: the model's own (loads, farms, TCSC ends, salient machines)
+        and ``fault_buses``; the other free buses are eliminated once, and the fault input's
+        entries at them are ignored. Its constants are read by the compiled graph as inputs,
+        so a call after every change of topology (a trip) keeps one graph for the whole run.
+        Without a call for the ``status`` a compiled step is given, it solves every free bus
+        as active (correct for a fault anywhere, but an unrolled elimination over all of them).
+
+        Parameters
+        ----------
+        status : Tensor, shape (..., n_branch), optional
+            Branch in-service flags (default: the system's); the object the step is given.
+        fault_buses : sequence of str, optional
+            The buses at which the step's fault input may be non-zero (a run's
+            :class:`~powersys.transient.BusFault` buses); default: every bus.
+
+        Raises
+        ------
+        KeyError
+            A bus name the system does not have.
+        """
+        if fault_buses is None:
+            part = self._free_partition
+        else:
+            faulted = torch.zeros(self.n_bus, dtype=torch.bool, device=self.device)
+            for bus in fault_buses:
+                faulted[self.system.bus_index(bus)] = True
+            part = self._partition(self._active_buses | faulted, faulted)
+        prepared = self._compiled_network
+        if prepared is not None and prepared[0] is status and prepared[1].part is part:
+            return
+        self._compiled_network = (status, self._reduce(self.static_matrix(status), part, status))
+
     @staticmethod
-    def _entries(g: Tensor, b: Tensor, mask: Tensor) -> Tensor:
+    def _entries(g: Tensor, b: Tensor, mask: Tensor | None = None) -> Tensor:
         """The 2x2 blocks ``[[g, -b], [b, g]]`` (..., 4 m) of admittances ``g + j b`` (..., m),
-        entry-major per block, times ``mask``."""
-        return torch.stack((g, -b, b, g), -1).flatten(-2) * mask
+        entry-major per block, times ``mask`` where given."""
+        blocks = torch.stack((g, -b, b, g), -1).flatten(-2)
+        return blocks if mask is None else blocks * mask
 
     def _linear_network(self, status, fault, op, load_scale, X_tcsc,
                         salient: Sequence[tuple[_Stator, Tensor]], sources) -> _LinearNetwork:
@@ -909,25 +949,26 @@ class GridModel:
         right-hand side."""
         red = self._reduction(status, fault)
         part = red.part
-        positions, values, rows, currents = [], [], [], []
+        blocks, values, rows, currents = [], [], [], []  # blocks: positions in the active block
         if op is not None and len(self.system.loads):
-            positions.append(self._load_blocks[0])
+            blocks.append(part.matrix[id(self._load_blocks[0])])
             values.append(self._entries(*self._load_impedance(op, load_scale),
                                         self._load_blocks[1]))
         if self.tcscs:
             entries = self._tcsc_entries(X_tcsc, red)
-            positions.append(self._tcsc_positions)
+            blocks.append(part.matrix[id(self._tcsc_positions)])
             values.append(entries)
             if part.tcsc_rhs is not None:
                 rows.append(part.tcsc_rhs[0])
                 currents.append(entries * part.tcsc_rhs[1])
-        if fault is not None:
+        if fault is not None and part.fault_buses.numel():
             g, b = (fault.real, fault.imag) if fault.is_complex() else (fault[..., 0],
                                                                         fault[..., 1])
-            positions.append(self._diag_blocks[0])
-            values.append(self._entries(g, b, self._diag_blocks[1]))
+            blocks.append(part.fault_blocks)
+            values.append(self._entries(g.index_select(-1, part.fault_buses),
+                                        b.index_select(-1, part.fault_buses)))
         for st, entries in salient:
-            positions.append(st.blocks[0])
+            blocks.append(part.matrix[id(st.blocks[0])])
             values.append(entries)
         for st_rows, current in sources:  # (their rows at infinite buses go to the spare)
             rows.append(part.rows[id(st_rows)])
@@ -937,7 +978,7 @@ class GridModel:
         A = red.base
         if values:
             A = A.expand(*batch, A.shape[-1]).index_add(
-                -1, self._joined([part.matrix[id(p)] for p in positions]),
+                -1, self._joined(blocks),
                 _cat(_expanded(values, batch)))
         b = red.b0.expand(*batch, red.b0.shape[-1])
         if currents:
@@ -948,15 +989,17 @@ class GridModel:
         b_p = b[..., na1:]  # row vectors: the constants' products are mm
         return _LinearNetwork(A, b[..., :na1] - b_p @ red.M_T, b_p, red)
 
-    def _partition(self, active: Tensor) -> _Partition:
+    def _partition(self, active: Tensor, faulted: Tensor) -> _Partition:
         """The :class:`_Partition` of the rows for the buses ``active`` (n_bus,) bool (the fixed
         buses never active; the first free bus made active where none is, so that every
-        solve has a block), cached per set of active buses."""
+        solve has a block) with fault shunts at the buses ``faulted`` (n_bus,) bool (a subset
+        of ``active``; those at fixed buses dropped), cached per pair of sets."""
         active = active & ~self.fixed_bus
+        faulted = faulted & ~self.fixed_bus
         if not bool(active.any()):
             active = active.clone()
             active[int((~self.fixed_bus).nonzero()[0])] = True
-        key = tuple(active.tolist())
+        key = (tuple(active.tolist()), tuple(faulted.tolist()))
         if key in self._partitions:
             return self._partitions[key]
         n2 = 2 * self.n_bus
@@ -975,8 +1018,10 @@ class GridModel:
             return torch.where((i >= 0) & (j >= 0), i * na2 + j, na2 * na2)
 
         matrix = {id(t): block(t) for t in
-                  [self._load_blocks[0], self._tcsc_positions, self._diag_blocks[0],
-                   self._farm_blocks[0]] + [st.blocks[0] for st in self._stators]}
+                  [self._load_blocks[0], self._tcsc_positions, self._farm_blocks[0]]
+                  + [st.blocks[0] for st in self._stators]}
+        fault_buses = faulted.nonzero()[:, 0]
+        fault_blocks = block(self._block_positions(fault_buses, fault_buses)[0])
         rows_map = {id(t): slot[t] for t in
                     [self._load_rows, self._farm_rows] + [st.rows for st in self._stators]}
         bus_place = place[0::2] // 2
@@ -990,7 +1035,8 @@ class GridModel:
             tcsc_rhs = (torch.where(cross, slot[r], na2), v_fix)
         whole = torch.cat((act, pas, fix))
         order = None if torch.equal(whole, rows) else torch.argsort(whole)
-        part = _Partition(act, pas, fix, order, matrix, rows_map, buses, tcsc_rhs)
+        part = _Partition(act, pas, fix, order, matrix, rows_map, buses, tcsc_rhs, fault_buses,
+                          fault_blocks)
         self._partitions[key] = part
         return part
 
@@ -1024,19 +1070,23 @@ class GridModel:
     def _reduction(self, status: Tensor | None, fault: Tensor | None) -> _Reduction:
         """The :class:`_Reduction` of the network in force (cached for the last few ``status``
         and ``fault`` objects, which a simulation keeps between its events); inside
-        ``torch.compile`` that of the free buses (:meth:`static_matrix`'s)."""
+        ``torch.compile`` the one :meth:`prepare_compiled_step` built for ``status``, else that
+        of the free buses."""
         if torch.compiler.is_compiling():
-            self.static_matrix(status)
-            return self._L_static[2]
+            prepared = self._compiled_network
+            if prepared is not None and prepared[0] is status:
+                return prepared[1]
+            return self._reduce(self.static_matrix(status), self._free_partition, status)
         key = (id(status), id(fault))
         hit = self._reductions.get(key)
         if hit is not None and hit[0] is status and hit[1] is fault:
             return hit[2]
-        active = self._active_buses
+        faulted = torch.zeros_like(self._active_buses)
         if fault is not None:
             size = fault.abs() if fault.is_complex() else fault.abs().sum(-1)
-            active = active | (size.reshape(-1, self.n_bus) != 0).any(0)
-        reduction = self._reduce(self.static_matrix(status), self._partition(active), status)
+            faulted = (size.reshape(-1, self.n_bus) != 0).any(0)
+        reduction = self._reduce(self.static_matrix(status),
+                                 self._partition(self._active_buses | faulted, faulted), status)
         if len(self._reductions) >= 8:
             self._reductions.clear()
         self._reductions[key] = (status, fault, reduction)

@@ -358,7 +358,12 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     times: list[float] = []
     setting = _Setting(model, op)
     kwargs = setting.kwargs(compile)
-    model.static_matrix(kwargs["status"])  # cached here, not inside a compiled step
+    # a compiled step's network: the buses its fault input can be non-zero at made active,
+    # the others eliminated (built here, and after every trip, not inside the graph)
+    fault_buses = tuple(sorted({e.bus for e in events if isinstance(e, BusFault)},
+                               key=model.system.bus_index))
+    if compile:
+        model.prepare_compiled_step(kwargs["status"], fault_buses)
     winds = [e for e in events if isinstance(e, WindChange)]
     farm_names = [f.name for f in model.system.farms]
 
@@ -377,7 +382,8 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
             changed = True
         if changed:
             kwargs = setting.kwargs(compile)
-            model.static_matrix(kwargs["status"])
+            if compile:
+                model.prepare_compiled_step(kwargs["status"], fault_buses)
             _, aux0 = model.rates(x, op, v_guess=v, iterations=None, wind_dv=wind_at(k * dt),
                                   network_failure="flag", **kwargs)
             v = aux0["v"].detach() if not x.requires_grad else aux0["v"]
@@ -397,7 +403,7 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
         x_last, v_last = x, v
         dvs = (wind_at(k * dt), wind_at((k + 0.5) * dt), wind_at((k + 1) * dt))
         if compile:
-            x, v, (v_k, Pe_k) = _compiled_step(model, op, dt)(
+            x, v, (v_k, Pe_k) = _compiled_step(model, op, dt, fault_buses)(
                 x, v, kwargs["status"], kwargs["fault"], kwargs["load_scale"],
                 kwargs["torque_offset"], kwargs["u_exc"], *dvs)
         else:
@@ -422,11 +428,13 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
                            model.reference, op.delta_ref.expand(batch), diverged)
 
 
-def _compiled_step(model: GridModel, op: GridOperatingPoint, dt: float):
+def _compiled_step(model: GridModel, op: GridOperatingPoint, dt: float,
+                   fault_buses: tuple[str, ...]):
     """The RK4 step of ``model`` at ``op`` through ``torch.compile`` (cached on the model, one
-    per operating point and step)."""
+    per operating point, step and set of buses that can be faulted: the reduced network the
+    graph solves, :meth:`GridModel.prepare_compiled_step`)."""
     cache = model.__dict__.setdefault("_compiled_steps", {})
-    key = (id(op), dt)
+    key = (id(op), dt, fault_buses)
     if key not in cache:
         def step(x, v, status, fault, load_scale, torque_offset, u_exc, d0, d1, d2):
             kwargs = {"status": status, "fault": fault, "load_scale": load_scale,

@@ -1,7 +1,8 @@
 """The network solve of powersys.grid against an independent assembly of the whole network:
 the reduced equations (the infinite buses' voltages moved to the right-hand side, the passive
 buses eliminated once, only the active block assembled per evaluation), eagerly (LAPACK) and as
-the compiled step solves them (every free bus active, the unrolled block elimination)."""
+the compiled step solves them (the active buses and those its run can fault, or every free bus,
+and the unrolled block elimination)."""
 
 from dataclasses import replace
 
@@ -113,21 +114,33 @@ def test_reduced_solve_equals_the_solve_of_the_whole_network(name):
     assert names == active
 
 
+@pytest.mark.parametrize("prepared", [True, False])
 @pytest.mark.parametrize("name", SETTINGS)
-def test_compiled_form_of_the_solve_equals_the_whole_network(name, monkeypatch):
-    """What a compiled step solves (every free bus active, since its fault input may be at any
-    bus, and the unrolled 2x2-block elimination without pivoting instead of LAPACK), run
-    eagerly: the solution of the whole system to rounding (relative 1e-10), including a bolted
-    fault (the worst-conditioned matrix a simulation meets)."""
+def test_compiled_form_of_the_solve_equals_the_whole_network(name, prepared, monkeypatch):
+    """What a compiled step solves (the unrolled 2x2-block elimination without pivoting
+    instead of LAPACK, on the active buses and the buses given as faultable by
+    ``prepare_compiled_step``, the others eliminated; or, not prepared, every free bus active),
+    run eagerly: the solution of the whole system to rounding (relative 1e-10), including a
+    bolted fault (the worst-conditioned matrix a simulation meets)."""
     model, op, x, fault, X_tcsc = _setting(name)
     J, b = _whole(model, op, x, fault, X_tcsc)
     whole = torch.linalg.solve(J, b[..., None])[..., 0]
-    model.static_matrix(None)
+    if prepared:
+        faulted = [] if fault is None else [
+            model.system.buses[i].name for i in (fault != 0).any(0).nonzero()[:, 0].tolist()]
+        model.prepare_compiled_step(None, faulted)
     monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
     mine, net = _model_solution(model, op, x, fault, X_tcsc)
-    assert net.red is model._L_static[2] and net.red.M_T is None
     assert torch.allclose(mine.flatten(-2), whole, rtol=1e-10,
                           atol=1e-10 * float(whole.abs().max()))
+    names = {model.system.buses[i].name for i in (net.red.part.act[::2] // 2).tolist()}
+    if prepared:
+        assert net.red is model._compiled_network[1]
+        assert names == {"smib": {"t", "m"}, "smib_faulted": {"t", "m"}, "two_area": {"7", "9"},
+                         "two_area_faulted": {"7", "8", "9"},
+                         "two_area_tcsc": {"7", "8", "9"}}[name]
+    else:
+        assert net.red.M_T is None and names == set(model.system.bus_names) - {"B"}
 
 
 def test_block_elimination_equals_lapack():

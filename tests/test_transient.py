@@ -10,6 +10,7 @@ import powersys as ps
 from powersys.cases import study_smib, two_area
 from powersys.grid import GridModel
 from powersys.transient import (
+    BranchTrip,
     BusFault,
     LoadStep,
     TorqueStep,
@@ -29,6 +30,24 @@ def test_compiled_step_equals_the_eager_one():
     compiled = simulate_system(op, events, t_end=0.6, dt=0.005, compile=True)
     assert torch.allclose(compiled.x, eager.x, rtol=0, atol=1e-11)
     assert (eager["G1.delta"] - eager["G1.delta"][0]).abs().max() > 0.05
+
+
+def test_compiled_two_area_step_through_a_fault_and_a_trip_equals_the_eager_one():
+    """simulate_system(compile=True) on Kundur's two-area system (EXST1) through his fault at
+    bus 8 and the trip of a 7-8 circuit, 0.3 s at 1 ms, 3 load levels: the eager trajectory to
+    1e-9, in one graph (the compiled step solves buses 7, 8 and 9 with the others eliminated,
+    bus 8 active because the run faults it; the trip changes the reduction's constants, which
+    are the graph's inputs). About 35 s of cold compilation on this project's machine."""
+    model = GridModel(two_area(exciter="exst1"))
+    scale = torch.linspace(0.95, 1.05, 3, dtype=torch.float64)[:, None].expand(3, 2)
+    op = model.operating_point(model.power_flow(load_scale=scale))
+    events = [BusFault("8", 0.1, 0.2), BranchTrip("L7-8a", 0.2)]
+    eager = simulate_system(op, events, t_end=0.3, dt=0.001)
+    graphs = torch._dynamo.utils.counters["stats"]["unique_graphs"]
+    compiled = simulate_system(op, events, t_end=0.3, dt=0.001, compile=True)
+    assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == graphs + 1
+    assert torch.allclose(compiled.x, eager.x, rtol=0, atol=1e-9)
+    assert (eager["G1.delta"] - eager["G1.delta"][0]).abs().max() > 0.2
 
 
 def test_events_off_the_grid_or_on_missing_devices_are_refused():
