@@ -13,7 +13,8 @@ Two measurements, CPU time of this process on one torch thread, interleaved roun
    ``--t-two-area`` seconds, reported per simulated second; and, with ``--andes``, ANDES's TDS
    of the same case (one system, 10 s at 1 ms, from ``benchmarks/andes_xcheck.py``'s runner in
    its own venv: wall and CPU time of the runner's TDS); with ``--compile`` also both SMIB
-   runs with ``compile=True`` (after their compilation).
+   runs, the farm's and the two-area run with ``compile=True`` (after their compilation, whose
+   first call's CPU time is recorded too: a cold compile only with an empty inductor cache).
 
 Usage::
 
@@ -77,19 +78,21 @@ def smib_pair(batch: int, t_end: float):
     return smib, general, smib_compiled, general_compiled
 
 
-def smib_farm_run(batch: int, t_end: float):
+def smib_farm_run(batch: int, t_end: float, compile: bool = False):
     """The general model of the study SMIB with its farm, as a zero-argument callable."""
     P = torch.linspace(0.7, 1.0, batch, dtype=torch.float64)
     model = ps.GridModel(study_smib(ps.StudyCase()))
     op = model.operating_point(model.power_flow(P_gen=P[:, None]))
 
     def run():
-        ps.simulate_system(op, [TorqueStep("G1", 0.1, 0.045)], t_end=t_end, dt=0.005)
+        ps.simulate_system(op, [TorqueStep("G1", 0.1, 0.045)], t_end=t_end, dt=0.005,
+                           compile=compile)
 
     return run
 
 
-def two_area_run(batch: int, t_end: float):
+def two_area_run(batch: int, t_end: float, compile: bool = False):
+    """Kundur's fault on ``batch`` two-area systems, as a zero-argument callable."""
     system = two_area(exciter="exst1")
     model = ps.GridModel(system)
     scale = torch.linspace(0.95, 1.05, batch, dtype=torch.float64)[:, None].expand(batch, 2)
@@ -97,7 +100,7 @@ def two_area_run(batch: int, t_end: float):
     events = [BusFault("8", 0.1, 0.2), BranchTrip("L7-8a", 0.2)]
 
     def run():
-        ps.simulate_system(op, events, t_end=t_end, dt=0.001, record_every=10)
+        ps.simulate_system(op, events, t_end=t_end, dt=0.001, record_every=10, compile=compile)
 
     return run
 
@@ -134,10 +137,15 @@ def main(argv=None) -> dict:
     smib, general, smib_c, general_c = smib_pair(args.batch, args.t_smib)
     farm = smib_farm_run(args.batch, args.t_smib)
     two = two_area_run(args.batch, args.t_two_area)
+    farm_c = smib_farm_run(args.batch, args.t_smib, compile=True)
+    two_c = two_area_run(args.batch, args.t_two_area, compile=True)
     smib(), general(), farm(), two()  # warm-up
-    if args.compile:
-        smib_c(), general_c()  # the compilations
-    t_smib, t_gen, t_farm, t_two, t_smib_c, t_gen_c = [], [], [], [], [], []
+    first = {}
+    if args.compile:  # the compilations
+        first = {name: _cpu(fn) for name, fn in
+                 [("smib", smib_c), ("general", general_c), ("smib_farm", farm_c),
+                  ("two_area", two_c)]}
+    t_smib, t_gen, t_farm, t_two, t_smib_c, t_gen_c, t_farm_c, t_two_c = ([] for _ in range(8))
     for _ in range(args.rounds):
         t_smib.append(_cpu(smib))
         t_gen.append(_cpu(general))
@@ -146,6 +154,8 @@ def main(argv=None) -> dict:
         if args.compile:
             t_smib_c.append(_cpu(smib_c))
             t_gen_c.append(_cpu(general_c))
+            t_farm_c.append(_cpu(farm_c))
+            t_two_c.append(_cpu(two_c))
     ratios = [g / s for g, s in zip(t_gen, t_smib, strict=True)]
     out = {
         "date": time.strftime("%Y-%m-%d"), "torch": torch.__version__, "threads": 1,
@@ -164,6 +174,10 @@ def main(argv=None) -> dict:
                                 "median_ratio": statistics.median(ratios_c),
                                 "general_compiled_over_smib_eager": statistics.median(
                                     t_gen_c) / statistics.median(t_smib)}
+        out["smib_farm_compiled"] = {"general_cpu_s": t_farm_c}
+        out["two_area_compiled"] = {"cpu_s": t_two_c, "cpu_s_per_simulated_s": statistics.median(
+            t_two_c) / args.t_two_area}
+        out["first_compiled_call_cpu_s"] = first
     if args.andes:
         out["andes_two_area_10s"] = andes_tds_time()
     rows = [
@@ -181,6 +195,13 @@ def main(argv=None) -> dict:
         rows.append(f"| SMIB compiled (compile=True), SMIB code / general code | "
                     f"{statistics.median(t_smib_c):.3f} s / {statistics.median(t_gen_c):.3f} s "
                     f"(ratio {c['median_ratio']:.1f}) |")
+        rows.append(f"| SMIB with its farm compiled, general code | "
+                    f"{statistics.median(t_farm_c):.3f} s |")
+        rows.append(f"| two-area compiled, per simulated second at 1 ms | "
+                    f"{out['two_area_compiled']['cpu_s_per_simulated_s']:.2f} s |")
+        rows.append("| first compiled call (compilation + run; this process only, not the "
+                    "compiler's workers): SMIB code / general / farm / two-area | "
+                    + " / ".join(f"{v:.0f} s" for v in first.values()) + " |")
     if args.andes:
         a = out["andes_two_area_10s"]
         rows.append(f"| ANDES TDS, two-area, 1 system x 10 s at 1 ms | {a['cpu_s']:.1f} s CPU, "
