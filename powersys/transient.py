@@ -293,12 +293,15 @@ def simulate_system(op: GridOperatingPoint, events: Sequence[Event] = (), *, t_e
     x0 : Tensor, shape (..., n_states), optional
         Start here instead of at the equilibrium (the network is solved for it first).
     compile : bool
-        Run the RK4 step through ``torch.compile`` (one graph for the run's model and operating
-        point; the network's state between events and the wind deviations are its inputs). The
-        first call compiles (about 23 s of CPU for the study SMIB on this project's 2-core
-        machine, cold cache); the step is then 3.6 times as fast as eager there
-        (docs/benchmarks_sim.md). Same results to rounding (the network is solved by block
-        elimination inside the compiled step, by LAPACK eagerly).
+        Run the RK4 step through ``torch.compile`` (one graph for the run's model, operating
+        point, step and set of ``BusFault`` buses, which with the model's own active buses
+        are the ones its network solve keeps, the others eliminated before the run; the
+        network's state between events, trips included, and the wind deviations are its
+        inputs). The first call compiles (cold cache, CPU on this project's 2-core machine:
+        about 15 s for the study SMIB, 45 s with its farm, 47 s for the two-area system);
+        the step is then 3.5 times as fast as eager on the SMIB and 2.7 times on the two-area
+        system (docs/benchmarks_sim.md). Same results to rounding (the network is solved by
+        block elimination inside the compiled step, by LAPACK eagerly).
 
     Returns
     -------
