@@ -10,8 +10,8 @@ Usage::
 Writes: ``report.md``, ``summary.json``, ``table2_eigenvalues.json``, ``table3_parameters.json``,
 ``table4_time_domain.{json,csv}``, ``table4_cct.json``, ``robustness.json``, ``farm_types.json``,
 ``controllers.json`` (reloadable with :func:`experiments.report.load_controllers`),
-``modal_tables.txt``, ``turbulence.{json,md}`` (:mod:`experiments.turbulence`), ``heldout.{json,md}``
-(:mod:`experiments.heldout`: the held-out test family), ``tcsc_signals.json``
+``modal_tables.txt``, ``turbulence.{json,md}`` (:mod:`experiments.turbulence`),
+``heldout.{json,md}`` (:mod:`experiments.heldout`: the held-out test family), ``tcsc_signals.json``
 (:mod:`experiments.tcsc_signals`: the TCSC controller on a local and on a delayed signal) and the
 PNG figures.
 

@@ -13,10 +13,11 @@ quantity or a remote one over a communication link with **latency**. Two rows do
 Each is the GA-LL's structure (washout 12 s and two lead-lags, the output within the study's
 ``tcsc_limits``), its gain and all four lead-lag times (:data:`NAMES`; the GA-LL fixes ``T2 =
 T4 = 0.1 s``, which cannot lag a power signal enough) tuned by the same GA (population and
-generations of the paper's Table 1, seed of the study) and L-BFGS refinement on the same objective, minus the
-soft-min damping over the oscillatory modes at the three regimes, but on the network-general
-model (:class:`powersys.GridModel` of :func:`powersys.cases.study_smib`, the study's plant with
-its type-3 farm, whose modes equal the SMIB code's to 1e-9: tests/test_study_on_grid.py). The
+generations of the paper's Table 1, seed of the study) and L-BFGS refinement on the same
+objective, minus the soft-min damping over the oscillatory modes at the three regimes, but on
+the network-general model (:class:`powersys.GridModel` of :func:`powersys.cases.study_smib`,
+the study's plant with its type-3 farm, whose modes equal the SMIB code's to 1e-9:
+tests/test_study_on_grid.py). The
 gain's box allows either sign for the line power (its phase against the speed depends on the
 operating point's flow), the GA-LL's ``[0, 150]`` for the delayed speed.
 
@@ -154,9 +155,9 @@ def signals_study(cfg: StudyConfig, reference: dict, case: StudyCase | None = No
     """Tune both rows and score them beside ``reference`` (name -> the study's GA-LL
     ``(pss, tcsc)``, read through :class:`~powersys.signals.Speed` without delay).
 
-    Returns ``(study, controllers)``: ``study = {row: {"signal", "K", "T1", "T2", "T3", "T4", "ga_best",
-    "refined_best", "zeta_min", "table4"}}`` (the reference row without the tuning entries) and
-    the two new rows' ``(None, controller)`` for the held-out family.
+    Returns ``(study, controllers)``: ``study = {row: {"signal", "K", "T1", "T2", "T3", "T4",
+    "ga_best", "refined_best", "zeta_min", "table4"}}`` (the reference row without the tuning
+    entries) and the two new rows' ``(None, controller)`` for the held-out family.
     """
     system, flow = study_flows(cfg, case)
     study: dict = {}

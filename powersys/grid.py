@@ -1313,10 +1313,11 @@ class GridModel:
         if iterations is not None:
             if not injections:  # linear: the first step is the solution
                 return self._recover(net, self._solve(net.A, net.r))
-            voltages = start
-            for k in range(iterations):
-                if k:
-                    voltages = self._injection_voltages(net, v_a, injections)
+            if iterations < 1:
+                raise ValueError(f"iterations must be at least 1, got {iterations!r}")
+            v_a = self._solve(*self._with_injections(net, start, injections))
+            for _ in range(iterations - 1):
+                voltages = self._injection_voltages(net, v_a, injections)
                 v_a = self._solve(*self._with_injections(net, voltages, injections))
             return self._recover(net, v_a)
         tol = tol if tol is not None else (1e-12 if self.dtype == torch.float64 else 1e-5)

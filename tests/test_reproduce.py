@@ -10,7 +10,8 @@ from powersys.controllers import controller_from_dict
 
 EXPECTED = ["summary.json", "table2_eigenvalues.json", "table3_parameters.json",
             "table4_time_domain.json", "table4_time_domain.csv", "table4_cct.json",
-            "robustness.json", "farm_types.json", "controllers.json", "modal_tables.txt", "report.md",
+            "robustness.json", "farm_types.json", "controllers.json", "modal_tables.txt",
+            "report.md",
             "fig7_membership.png", "fig7b_membership_anfis_pss.png", "fig8_speed_deviation.png",
             "fig9_rotor_angle.png", "fig_fault_speed_deviation.png", "fig_s_plane.png",
             "fig_root_locus.png", "fig_ga_convergence.png", "fig_wind_power_curve.png",
@@ -170,7 +171,7 @@ def test_turbulence_monte_carlo_has_every_main_controller_and_regime(quick_run):
 
     study = json.loads((quick_run / "turbulence.json").read_text())
     assert list(study["results"]) == list(TURB_CONTROLLERS)
-    for regime, t in study["turbulence"].items():
+    for t in study["turbulence"].values():
         assert t["ti"] == pytest.approx(0.14 * (0.75 * t["v_mean"] + 5.6) / t["v_mean"])
     for rows in study["results"].values():
         assert list(rows) == list(study["turbulence"])
