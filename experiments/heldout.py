@@ -24,6 +24,11 @@ deviation), 10 s at 5 ms as Table 4. Every index is measured from ``t0`` on the 
 and the field voltage's range. A run that loses synchronism (|Δω| > 0.1 pu or |Δδ| > 180°)
 scores NaN.
 
+With the N-1 contingency goes its critical clearing time, the standard practice's measure
+(:mod:`experiments.n1_cct`: batched bisection to 1 ms on the general model, loss of synchronism
+over 10 s after clearing, checked over 15 s), beside Table 4's CCT of a fault at bus m cleared
+without a trip.
+
 The ranking: in every (disturbance, regime) cell the controllers are ranked by ITAE (a lost run
 ranks last), and the mean rank over the held-out cells (these twelve and the turbulence Monte
 Carlo's three regimes, ranked by the median rms Δω of ``turbulence.json``) is set beside the
@@ -64,6 +69,7 @@ from powersys.transient import (  # noqa: E402
 
 from . import tcsc_signals  # noqa: E402
 from .config import StudyConfig  # noqa: E402
+from .n1_cct import N1Setting, n1_cct  # noqa: E402
 from .report import load_controllers, write_json  # noqa: E402
 from .turbulence import CONTROLLERS  # noqa: E402
 
@@ -97,14 +103,21 @@ class HeldOutConfig:
     fault_t_duration: float = 0.06  #: the fault at the terminal bus [s]
     n1_duration: float = 0.1  #: the fault at bus n before the circuit trips [s]
     tcsc_section: float = 0.7  #: share of XL in the TCSC's single-circuit section
+    cct_upper: float = 0.5  #: longest N-1 fault tried by the CCT search [s]
+    cct_dt_fault: float = 0.001  #: step of its fault-on run: the CCT's resolution [s]
+    cct_t_after: float = 10.0  #: horizon after clearing that decides loss of synchronism [s]
+    cct_t_check: float = 5.0  #: the longer horizon's extra time [s]
+    cct_per_round: int = 8  #: durations per round of the search
     P: float = 0.9
     Vt: float = 1.0
     wind_speeds: tuple[float, ...] = (8.0, 12.0, 18.0)
 
     @classmethod
     def quick(cls) -> HeldOutConfig:
-        """A smoke run (seconds): 2.5-s records at 20 ms."""
-        return replace(cls(), t_end=2.5, dt=0.02, fault_t_duration=0.06, n1_duration=0.1)
+        """A smoke run (seconds): 2.5-s records at 20 ms, a coarse CCT over 1.5 s."""
+        return replace(cls(), t_end=2.5, dt=0.02, fault_t_duration=0.06, n1_duration=0.1,
+                       cct_upper=0.3, cct_dt_fault=0.005, cct_t_after=1.0, cct_t_check=0.5,
+                       cct_per_round=4)
 
 
 def events(cfg: HeldOutConfig, case: StudyCase) -> dict[str, list]:
@@ -129,9 +142,10 @@ def _loops(pss, tcsc, tcsc_signal: Signal) -> list[Loop]:
 def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
                    tcsc_signal: Signal | None = None) -> tuple[dict, dict]:
     """Every scenario at every regime for one controller (the TCSC controller fed
-    ``tcsc_signal``, default the speed deviation without delay, as in the study): ``({scenario:
-    {metric: (regimes,) array}}, {scenario: {"t", "domega"}})``, NaN where the run lost
-    synchronism."""
+    ``tcsc_signal``, default the speed deviation without delay, as in the study), and the CCT of
+    the N-1 fault (:func:`experiments.n1_cct.n1_cct`): ``({scenario: {metric: (regimes,)
+    array}, "n1_cct": [entry per regime]}, {scenario: {"t", "domega"}})``, NaN where the run
+    lost synchronism."""
     system = study_smib(case, P=cfg.P, Vt=cfg.Vt, double_circuit=True,
                         tcsc_section=cfg.tcsc_section)
     signal = Speed("G1") if tcsc_signal is None else tcsc_signal
@@ -161,6 +175,9 @@ def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
         scores[name] = {k: v.masked_fill(lost, math.nan).numpy() for k, v in cols.items()}
         scores[name]["lost"] = lost.numpy()
         traces[name] = {"t": t.numpy(), "domega": dw.numpy()}
+    scores["n1_cct"] = n1_cct(op, N1Setting(
+        x_fault=case.network.X_fault, upper=cfg.cct_upper, dt_fault=cfg.cct_dt_fault, dt=cfg.dt,
+        t_after=cfg.cct_t_after, t_check=cfg.cct_t_check, per_round=cfg.cct_per_round))
     return scores, traces
 
 
@@ -203,10 +220,12 @@ def heldout_runs(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None =
     for name, (pss, tcsc) in controllers.items():
         start = time.monotonic()
         scores, tr = run_controller(pss, tcsc, cfg, case, (tcsc_signals or {}).get(name))
+        cct = scores.pop("n1_cct")
         results[name] = {s: {r: {k: (bool(v[i]) if k == "lost" else float(v[i]))
                                  for k, v in cols.items()}
                              for i, r in enumerate(regimes)}
                          for s, cols in scores.items()}
+        results[name]["n1_cct"] = dict(zip(regimes, cct, strict=True))
         traces[name] = tr
         logger.info("held-out: %s, %d scenarios x %d regimes (%.1f s)", name, len(scores),
                     len(regimes), time.monotonic() - start)
@@ -256,8 +275,10 @@ def _finite(value) -> float:
     return float(value) if value is not None and math.isfinite(float(value)) else math.nan
 
 
-def _cell(entry: dict, key: str, fmt: str) -> str:
-    return "lost" if entry["lost"] else fmt.format(entry[key])
+def _seconds(value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return "> upper" if math.isinf(value) else f"{value:.4f}"
 
 
 def heldout_markdown(study: dict) -> str:
@@ -279,6 +300,18 @@ def heldout_markdown(study: dict) -> str:
         lines.append(f"| {n} | {ranking['held_out'][n]:.2f} | "
                      + (f"{turb[n]:.2f}" if n in turb else "-") + " | "
                      + (f"{t4[n]:.2f}" if n in t4 else "-") + " |")
+    lines += ["", "## Critical clearing time of the N-1 fault (bus n, circuit Ln2 tripped)", "",
+              "CCT [s] over the shorter horizon / over the longer one (\"†\": they differ by "
+              "more than the search's step); the loss just above it.", "",
+              "| controller | " + " | ".join(regimes) + " |", "|---|" + "---|" * len(regimes)]
+    for n in names:
+        row = []
+        for r in regimes:
+            c = results[n]["n1_cct"][r]
+            mark = "" if c["horizon_converged"] else " †"
+            row.append(f"{_seconds(c['cct_s'])} / {_seconds(c['cct_longer_horizon_s'])}{mark} "
+                       f"({c['instability']})")
+        lines.append(f"| {n} | " + " | ".join(row) + " |")
     lines += ["", "Per disturbance (out-of-sample for every design), each cell: ITAE of Δω "
               "[1e-3 pu s²] / Δω settling time (2 % of its peak) [s] / first swing of Δδ [deg] "
               "/ E_fd range [pu]."]

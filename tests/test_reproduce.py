@@ -213,6 +213,15 @@ def test_heldout_family_ranks_every_main_controller_on_every_cell(quick_run):
         k = len(names)
         assert sum(ranking[key].values()) / k == pytest.approx((k + 1) / 2)
     assert set(ranking["table4"]) == set(every)
+    step = study["config"]["cct_dt_fault"]
+    for n_ in every:
+        for r in regimes:
+            c = results[n_]["n1_cct"][r]
+            lo, hi = c["bracket"]
+            if c["stable_at_upper"] or c["unstable_at_rest"]:
+                continue
+            assert 0.0 <= lo < hi <= lo + step + 1e-12
+            assert lo <= c["cct_s"] <= hi
     for n_ in every:
         for s in SCENARIOS:
             for r in regimes:
