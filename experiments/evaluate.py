@@ -50,7 +50,7 @@ from powersys.modal import ModalResult, label_modes, min_damping, rotor_modes
 from powersys.objectives import disturbance_onsets
 from powersys.simulate import standard_disturbances
 from powersys.stability import critical_clearing_time, post_disturbance_equilibrium
-from powersys.tracking import SwingMode, track_swing_mode
+from powersys.tracking import SwingMode, track_swing_mode, track_swing_sweep
 
 from .config import StudyConfig
 from .design import StudyOperatingPoints
@@ -313,6 +313,43 @@ def robustness_sweep(controllers: dict, cfg: StudyConfig, case=None) -> dict:
         out[name] = {"swing_zeta": swing_zeta.tolist(), "zeta_min_em": em.tolist(),
                      "worst_swing_zeta": float(swing_zeta.min()),
                      "worst_zeta_min_em": float(em.min())}
+    return out
+
+
+def swing_sweep(controllers: dict, cfg: StudyConfig, case=None) -> dict:
+    """Every controller's swing mode followed across the wind sweep at the study's loading.
+
+    Over ``cfg.fine_wind`` at ``P = cfg.P`` the swing mode is identified at the regime nearest
+    12 m/s by the loop-gain continuation (Table 2's tracking) and followed from there across
+    the neighbouring operating points (:func:`powersys.tracking.track_swing_sweep`: both
+    members of the pair, matched by eigenvector MAC), so that adjacent points report the same
+    branch; the per-point loop-gain continuation is kept beside it (``gain_zeta``) and
+    ``branch_switch`` marks where the two disagree.
+
+    Returns ``{"wind": [...], "anchor_m_s": v, controller: {"zeta", "freq_hz", "real",
+    "imag", "overdamped", "rotor_participation", "ambiguous", "branch_switch", "gain_zeta",
+    "branch_switch_wind", "max_step_zeta", "max_step_gain_zeta"}}`` (lists over the sweep;
+    ``max_step_*`` the largest change of ζ between neighbouring points).
+    """
+    v = torch.tensor(cfg.fine_wind, dtype=torch.float64)
+    plant = linearize(None, operating_point(case, P=cfg.P, Vt=cfg.Vt, wind_speed=v))
+    anchor = int((v - 12.0).abs().argmin())
+    out: dict = {"wind": v.tolist(), "anchor_m_s": float(v[anchor])}
+    for name, (pss, tcsc) in controllers.items():
+        sw = track_swing_sweep(plant, v, pss=pss, tcsc=tcsc, anchor=anchor)
+        z, zg = sw.zeta.detach(), sw.gain_track.zeta.detach()
+        lam = sw.eigenvalue.detach()
+        out[name] = {"zeta": z.tolist(), "freq_hz": sw.freq_hz.tolist(),
+                     "real": lam.real.tolist(), "imag": lam.imag.tolist(),
+                     "overdamped": sw.overdamped.tolist(),
+                     "rotor_participation": sw.rotor_participation.tolist(),
+                     "ambiguous": sw.ambiguous.tolist(),
+                     "branch_switch": sw.branch_switch.tolist(), "gain_zeta": zg.tolist(),
+                     "branch_switch_wind": v[sw.branch_switch].tolist(),
+                     "max_step_zeta": float((z[1:] - z[:-1]).abs().max()) if len(v) > 1
+                     else 0.0,
+                     "max_step_gain_zeta": float((zg[1:] - zg[:-1]).abs().max()) if len(v) > 1
+                     else 0.0}
     return out
 
 

@@ -11,7 +11,7 @@ from powersys.tracking import plot_root_locus
 from .config import CONTROLLERS
 
 __all__ = ["response_figure", "s_plane_figure", "root_locus_figure", "ga_convergence_figure",
-           "robustness_figure", "refinement_figure", "training_figure"]
+           "robustness_figure", "refinement_figure", "training_figure", "swing_sweep_figure"]
 
 _STYLE = {"none": ("0.6", ":"), "CPSS": ("tab:blue", "-"), "ANFIS-PSS": ("tab:orange", "-"),
           "GA-LL": ("tab:green", "-"), "ANFIS-GA-LL-TCSC": ("tab:red", "-")}
@@ -171,4 +171,30 @@ def training_figure(trainings: dict[str, dict]) -> Figure:
         ax.set_title(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    return fig
+
+
+def swing_sweep_figure(sweep: dict, names) -> Figure:
+    """ζ of the swing mode over the wind sweep per controller (``names`` that ``sweep`` has):
+    followed across the operating points (solid) and picked by the loop-gain continuation at
+    each point alone (dotted), the points where the two disagree marked."""
+    names = [n for n in names if n in sweep]
+    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    ax = fig.subplots()
+    v = np.asarray(sweep["wind"])
+    for k, name in enumerate(names):
+        color = f"C{k}"
+        e = sweep[name]
+        ax.plot(v, e["zeta"], color=color, lw=1.6, label=name)
+        ax.plot(v, e["gain_zeta"], color=color, lw=1.0, ls=":")
+        sw = np.asarray(e["branch_switch"], dtype=bool)
+        if sw.any():
+            ax.plot(v[sw], np.asarray(e["gain_zeta"])[sw], "x", color=color, ms=5)
+    ax.axvline(sweep["anchor_m_s"], color="0.7", lw=0.8)
+    ax.set_xlabel("wind speed [m/s]")
+    ax.set_ylabel("ζ of the swing mode")
+    ax.set_title("Swing mode across the wind sweep (solid: followed across the points; "
+                 "dotted, x: per-point pick where it differs)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
     return fig

@@ -8,7 +8,8 @@ Usage::
     python3 -m experiments.reproduce --two-area # then the two-area study into results/two_area
 
 Writes: ``report.md``, ``summary.json``, ``table2_eigenvalues.json``, ``table3_parameters.json``,
-``table4_time_domain.{json,csv}``, ``table4_cct.json``, ``robustness.json``, ``farm_types.json``,
+``table4_time_domain.{json,csv}``, ``table4_cct.json``, ``robustness.json``, ``swing_sweep.json``
+(:func:`experiments.evaluate.swing_sweep`), ``farm_types.json``,
 ``controllers.json`` (reloadable with :func:`experiments.report.load_controllers`),
 ``modal_tables.txt``, ``turbulence.{json,md}`` (:mod:`experiments.turbulence`),
 ``heldout.{json,md}`` (:mod:`experiments.heldout`: the held-out test family), ``tcsc_signals.json``
@@ -366,6 +367,8 @@ def _study(cfg: StudyConfig, t_start: float,
         cct = evaluate.critical_clearing_times(ctrls, ops, cfg)
         _log("robustness sweep over loading x wind speed")
         sweep = evaluate.robustness_sweep(ctrls, cfg)
+        _log("the swing mode followed across the wind sweep (continuation between points)")
+        swing = evaluate.swing_sweep(ctrls, cfg)
         _log("turbulent wind: a Monte Carlo over seeds (experiments.turbulence)")
         turb = turbulence.turbulence_study(
             ctrls, turbulence.TurbulenceConfig.quick() if cfg.quick
@@ -436,6 +439,8 @@ def _study(cfg: StudyConfig, t_start: float,
         "fig_wind_power_curve.png": wind.plot_power_curve(ops.regimes.case.wind),
         "fig_robustness.png": figures.robustness_figure(
             sweep, names=(*CONTROLLERS[1:], "GA-LL (robust)")),
+        "fig_swing_sweep.png": figures.swing_sweep_figure(
+            swing, names=(*CONTROLLERS[1:], "GA-LL (robust)")),
     }
     meta = {
         "git_revision": revision,
@@ -459,6 +464,7 @@ def _study(cfg: StudyConfig, t_start: float,
             report.write_json(out / "table4_cct.json", cct),
             report.write_csv(out / "table4_time_domain.csv", rows),
             report.write_json(out / "robustness.json", sweep | {"worst_case": design.robust}),
+            report.write_json(out / "swing_sweep.json", swing),
             report.write_json(out / "refinement.json", study),
             report.write_json(out / "farm_types.json",
                               {f: {k: v for k, v in d.items() if k != "eigen"}

@@ -17,7 +17,8 @@ EXPECTED = ["summary.json", "table2_eigenvalues.json", "table3_parameters.json",
             "fig_root_locus.png", "fig_ga_convergence.png", "fig_wind_power_curve.png",
             "fig_robustness.png", "refinement.json", "fig_refinement.png", "fig_end_to_end.png",
             "turbulence.json", "turbulence.md", "fig_turbulence.png", "heldout.json",
-            "heldout.md", "fig_heldout.png", "tcsc_signals.json"]
+            "heldout.md", "fig_heldout.png", "tcsc_signals.json", "swing_sweep.json",
+            "fig_swing_sweep.png"]
 #: the rows beyond the paper's: the baselines and ablations (one of the last two parallel rows,
 #: whichever of the GA and the end-to-end design lost on the validation scenarios)
 EXTRA_ROWS = ["CPSS (Kundur)", "GA-LL (robust)", "ANFIS-PSS (linearised)",
@@ -251,3 +252,30 @@ def test_tcsc_signal_rows_reproduce_their_damping_and_the_study_ga_ll(quick_run)
             ref = table4["GA-LL"][regime][d]
             if not (e["lost"] or ref["unstable"]):
                 assert e["itae"] == pytest.approx(ref["itae"], rel=1e-6)
+
+
+def test_swing_sweep_modes_are_closed_loop_eigenvalues_and_anchored_on_table2s(quick_run):
+    """swing_sweep.json: at every point the followed swing mode is an eigenvalue of the closed
+    loop (recomputed from the plant and the stored controllers, to 1e-9), and at the anchor
+    point it is the loop-gain continuation's (Table 2's tracking), so no switch is marked there."""
+    import torch
+
+    import powersys as ps
+    from experiments.report import load_controllers
+    from powersys.linear import close_loop
+
+    cfg = StudyConfig.quick_mode()
+    sweep = json.loads((quick_run / "swing_sweep.json").read_text())
+    ctrls = {n: (c["pss"], c["tcsc"])
+             for n, c in load_controllers(quick_run / "controllers.json").items()}
+    v = torch.tensor(sweep["wind"], dtype=torch.float64)
+    plant = ps.linearize(None, ps.operating_point(None, P=cfg.P, Vt=cfg.Vt, wind_speed=v))
+    anchor = sweep["wind"].index(sweep["anchor_m_s"])
+    for name, (pss, tcsc) in ctrls.items():
+        e = sweep[name]
+        lam = torch.linalg.eigvals(close_loop(plant, pss, tcsc).A.detach())
+        for k in range(len(v)):
+            z = complex(e["real"][k], e["imag"][k])
+            assert float((lam[k] - z).abs().min()) <= 1e-9 * max(abs(z), 1.0)
+        assert not e["branch_switch"][anchor]
+        assert e["zeta"][anchor] == pytest.approx(e["gain_zeta"][anchor], abs=1e-12)
