@@ -25,6 +25,7 @@ A run that loses synchronism, or whose post-disturbance equilibrium does not exi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -47,10 +48,16 @@ from powersys.metrics import (
     settling_time,
 )
 from powersys.modal import ModalResult, label_modes, min_damping, rotor_modes
-from powersys.objectives import disturbance_onsets
+from powersys.objectives import closed_loop_matrix, disturbance_onsets
 from powersys.simulate import standard_disturbances
 from powersys.stability import critical_clearing_time, post_disturbance_equilibrium
-from powersys.tracking import SwingMode, track_swing_mode, track_swing_sweep
+from powersys.tracking import (
+    ModeTrack,
+    SwingMode,
+    track_modes,
+    track_swing_mode,
+    track_swing_sweep,
+)
 
 from .config import StudyConfig
 from .design import StudyOperatingPoints
@@ -314,6 +321,26 @@ def robustness_sweep(controllers: dict, cfg: StudyConfig, case=None) -> dict:
                      "worst_swing_zeta": float(swing_zeta.min()),
                      "worst_zeta_min_em": float(em.min())}
     return out
+
+
+def rotor_mode_loci(plant: LinearModel, pss, tcsc, index: int, entry: dict
+                    ) -> tuple[ModeTrack, list[str]]:
+    """Every mode of Table 2's ``entry["rotor_modes"]`` (rotor participation >= 0.1; of a pair
+    its upper member) followed in loop gain from the closed loop (α = 1) back to the open loop
+    (α = 0) at the regime ``index`` of ``plant`` (batch (n_regimes,)), and a legend label per
+    mode ("f Hz, ζ, rotor share"): the root loci of the modes the rotor swings in."""
+    one = dataclasses.replace(plant, A=plant.A[index], B=plant.B[index], C=plant.C[index],
+                              D=plant.D[index], x0=plant.x0[index])
+
+    def matrix(a: float) -> Tensor:
+        return closed_loop_matrix(dataclasses.replace(one, B=one.B * a), pss, tcsc).detach()
+
+    modes = [m for m in entry["rotor_modes"] if m["imag"] >= 0.0]
+    start = torch.tensor([complex(m["real"], m["imag"]) for m in modes], dtype=torch.complex128)
+    labels = [f"{m['hz']:.2f} Hz, ζ {m['zeta']:.2f} (rotor {m['rotor_participation']:.2f})"
+              for m in modes]
+    with torch.no_grad():
+        return track_modes(matrix, start, alpha=(1.0, 0.0)), labels
 
 
 def swing_sweep(controllers: dict, cfg: StudyConfig, case=None) -> dict:

@@ -66,13 +66,16 @@ def s_plane_figure(eigen: dict, case: str, max_freq_hz: float = 5.0) -> Figure:
                         max_freq_hz=max_freq_hz, xlim=(1.05 * re_min - 1.0, 2.0))
 
 
-def root_locus_figure(swings: dict, regime_index: int, regime: str) -> Figure:
-    """The tracked swing mode against the loop gain α (0 → 1), one panel per controller."""
-    fig = Figure(figsize=(5.2 * len(swings), 4.2), layout="constrained")
-    axes = fig.subplots(1, len(swings), squeeze=False)[0]
-    for ax, (name, swing) in zip(axes, swings.items(), strict=True):
-        plot_root_locus(swing, index=regime_index, labels=["swing mode", "its conjugate"],
-                        ax=ax, title=f"{name} ({regime}): {swing.describe(regime_index)}")
+def root_locus_figure(loci: dict, regime: str) -> Figure:
+    """Root loci in the loop gain α (closed loop α = 1 back to the open loop α = 0) of every mode
+    with a rotor (δ + ω) participation of at least 0.1 (``loci``: name -> ``(ModeTrack,
+    labels)`` from :func:`experiments.evaluate.rotor_mode_loci`), one panel per controller,
+    ζ = 0.1 / 0.3 rays labelled."""
+    fig = Figure(figsize=(5.6 * len(loci), 4.6), layout="constrained")
+    axes = fig.subplots(1, len(loci), squeeze=False)[0]
+    for ax, (name, (track, labels)) in zip(axes, loci.items(), strict=True):
+        plot_root_locus(track, labels=labels, ax=ax,
+                        title=f"{name} ({regime}): modes with rotor share ≥ 0.1")
     return fig
 
 

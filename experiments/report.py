@@ -306,7 +306,8 @@ def farm_types_markdown(eigen: dict, scores: dict, cct: dict, sweep: dict, varia
                 cells = [mode, f"{e['zeta_min_em']:.3f}"]
                 cells += (["unstable"] * 2 if pm["unstable"] else
                           [_cell(pm["ddelta_overshoot_pct"], 1), _cell(pm["ddelta_settling_s"], 2)])
-                cells += [_unstable_cell(fault) if fault["unstable"] else _cell(fault["itae"], None),
+                cells += [_unstable_cell(fault) if fault["unstable"]
+                          else _cell(fault["itae"], None),
                           cct_s,
                           f"{d['sweep'][name]['worst_swing_zeta']:.3f}"]
                 lines.append(f"| {name} | {farm} | {regime} | " + " | ".join(cells) + " |")

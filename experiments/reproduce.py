@@ -426,9 +426,9 @@ def _study(cfg: StudyConfig, t_start: float,
             "Speed deviation, 100 ms fault at m"),
         "fig_s_plane.png": figures.s_plane_figure(eigen, "12 m/s"),
         "fig_root_locus.png": figures.root_locus_figure(
-            {n: evaluate.closed_loop_modes(plant, *ctrls[n]).swing
-             for n in ("GA-LL", "ANFIS-GA-LL-TCSC")},
-            regimes.index("12 m/s"), "12 m/s"),
+            {n: evaluate.rotor_mode_loci(plant, *ctrls[n], regimes.index("12 m/s"),
+                                         eigen[n]["12 m/s"])
+             for n in ("CPSS", "ANFIS-PSS", "GA-LL", "ANFIS-GA-LL-TCSC")}, "12 m/s"),
         "fig_ga_convergence.png": figures.ga_convergence_figure(
             {"CPSS (soft-min damping)": design.tunings["CPSS"].ga.history,
              "GA-LL (soft-min damping)": design.tunings["GA-LL"].ga.history,

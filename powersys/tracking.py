@@ -1392,15 +1392,33 @@ def _new_axes(ax: Any):
     return ax.figure, ax
 
 
+def _ray_label_point(zeta: float, x_lo: float, y_hi: float) -> tuple[float, float]:
+    """Where the label of the ζ ray goes: on the ray, at 85 % of the upper limit ``y_hi`` or,
+    where the ray leaves the view through its left edge ``x_lo`` first, at 85 % of that."""
+    if zeta >= 1.0:
+        return 0.85 * x_lo, 0.0
+    w = 0.85 * y_hi
+    s = -zeta / math.sqrt(1.0 - zeta * zeta) * w
+    if s < x_lo:  # the ray reaches the left edge below the top
+        s = 0.85 * x_lo
+        w = -s * math.sqrt(1.0 - zeta * zeta) / max(zeta, 1e-12)
+    return s, w
+
+
 def _s_plane_decor(ax: Any, zeta_lines: Sequence[float], reach: float) -> None:
+    """Axes, and the constant-damping rays ``zeta_lines`` each labelled ``ζ = ...`` inside the
+    view (call after the limits are set)."""
     ax.axvline(0.0, color="k", linewidth=0.9, label="_imaginary axis")
     ax.axhline(0.0, color="0.6", linewidth=0.6, label="_real axis")
+    (x_lo, _), (_, y_hi) = ax.get_xlim(), ax.get_ylim()
     for zeta in zeta_lines:
         if not 0.0 <= float(zeta) <= 1.0:
             raise ValueError(f"zeta_lines must lie in [0, 1], got {zeta!r}")
         s, w = -zeta * reach, math.sqrt(1.0 - zeta * zeta) * reach
         ax.plot([s, 0.0, s], [w, 0.0, -w], linestyle=(0, (5, 3)), linewidth=0.8, color="0.5",
                 label=f"_ζ = {zeta:g}")
+        ax.text(*_ray_label_point(float(zeta), x_lo, y_hi), f"ζ = {zeta:g}", fontsize=7,
+                color="0.35", ha="right", va="bottom")
     ax.set_xlabel("σ [1/s]")
     ax.set_ylabel("jω [rad/s]")
     ax.grid(True, linewidth=0.3, alpha=0.5)
@@ -1451,7 +1469,8 @@ def plot_root_locus(
     Returns
     -------
     matplotlib.figure.Figure
-        Markers: ``x`` at the start (open loop, ``alpha[0]``), ``o`` at the end (closed loop).
+        Markers: ``x`` at the smaller gain (the open loop where it is 0), ``o`` at the larger
+        (the closed loop where it is 1), whichever direction the track ran.
     """
     mt = track.path if isinstance(track, SwingMode) else track
     if not isinstance(mt, ModeTrack):
@@ -1476,10 +1495,17 @@ def plot_root_locus(
         ax.plot(z.real, z.imag, color=f"C{j % 10}", linewidth=1.0, label=names[j])
         sc = ax.scatter(z.real, z.imag, c=alpha, cmap=cmap, s=12, zorder=3,
                         vmin=float(alpha.min()), vmax=float(alpha.max()))
-    ax.plot(path[0].real, path[0].imag, "kx", markersize=8, linestyle="none",
-            label=f"α = {alpha[0]:g} (open loop)")
-    ax.plot(path[-1].real, path[-1].imag, "ko", markersize=8, fillstyle="none", linestyle="none",
-            label=f"α = {alpha[-1]:g} (closed loop)")
+    # x at the smaller gain (the open loop at α = 0), o at the larger (the closed loop at 1),
+    # whichever way the track ran
+    lo, hi = (0, -1) if alpha[0] <= alpha[-1] else (-1, 0)
+
+    def name(a: float) -> str:
+        return f"α = {a:g}" + {0.0: " (open loop)", 1.0: " (closed loop)"}.get(float(a), "")
+
+    ax.plot(path[lo].real, path[lo].imag, "kx", markersize=8, linestyle="none",
+            label=name(alpha[lo]))
+    ax.plot(path[hi].real, path[hi].imag, "ko", markersize=8, fillstyle="none",
+            linestyle="none", label=name(alpha[hi]))
     fig.colorbar(sc, ax=ax, label="loop gain α")
     if title is not None:
         ax.set_title(title)

@@ -400,6 +400,19 @@ def test_plot_root_locus_and_mode_loci():
         plot_root_locus(tr, labels=["one"])
     with pytest.raises(TypeError, match="ModeTrack or SwingMode"):
         plot_root_locus(tr.path)
+    # the same locus tracked back from the closed loop: the open-loop marker still at alpha = 0
+    back = track_modes(msd_fn(k, c, torch.float64), torch.tensor([-4 + 12**0.5, -4 - 12**0.5]),
+                       alpha=(1.0, 0.0))
+    ax3 = plot_root_locus(back, labels=["a", "b"]).axes[0]
+    (ol,) = [ln for ln in ax3.lines if "open loop" in ln.get_label()]
+    np.testing.assert_allclose(np.sort(ol.get_ydata()), [-2.0, 2.0], atol=1e-9)
+    assert ol.get_label() == "α = 0 (open loop)"
+    # the constant-damping rays are labelled inside the view
+    texts = {t.get_text(): t.get_position() for t in ax.texts}
+    assert set(texts) >= {"ζ = 0.1", "ζ = 0.3"}
+    (x_lo, x_hi), (y_lo, y_hi) = ax.get_xlim(), ax.get_ylim()
+    for x, y in texts.values():
+        assert x_lo <= x <= x_hi and y_lo <= y <= y_hi
 
     lam = torch.tensor([[-1 + 5j, -2 + 6j], [-1.5 + 5.5j, -2.5 + 6.5j], [-2 + 6j, -3 + 7j]])
     fig2 = plot_mode_loci(lam, [8.0, 12.0, 18.0], parameter_name="wind speed [m/s]",
