@@ -108,6 +108,7 @@ class HeldOutConfig:
     cct_t_after: float = 10.0  #: horizon after clearing that decides loss of synchronism [s]
     cct_t_check: float = 5.0  #: the longer horizon's extra time [s]
     cct_per_round: int = 8  #: durations per round of the search
+    n1_cct: bool = True  #: search the N-1 fault's critical clearing time too
     P: float = 0.9
     Vt: float = 1.0
     wind_speeds: tuple[float, ...] = (8.0, 12.0, 18.0)
@@ -175,6 +176,8 @@ def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
         scores[name] = {k: v.masked_fill(lost, math.nan).numpy() for k, v in cols.items()}
         scores[name]["lost"] = lost.numpy()
         traces[name] = {"t": t.numpy(), "domega": dw.numpy()}
+    if not cfg.n1_cct:
+        return scores, traces
     scores["n1_cct"] = n1_cct(op, N1Setting(
         x_fault=case.network.X_fault, upper=cfg.cct_upper, dt_fault=cfg.cct_dt_fault, dt=cfg.dt,
         t_after=cfg.cct_t_after, t_check=cfg.cct_t_check, per_round=cfg.cct_per_round))
@@ -220,12 +223,13 @@ def heldout_runs(controllers: dict, cfg: HeldOutConfig, case: StudyCase | None =
     for name, (pss, tcsc) in controllers.items():
         start = time.monotonic()
         scores, tr = run_controller(pss, tcsc, cfg, case, (tcsc_signals or {}).get(name))
-        cct = scores.pop("n1_cct")
+        cct = scores.pop("n1_cct", None)
         results[name] = {s: {r: {k: (bool(v[i]) if k == "lost" else float(v[i]))
                                  for k, v in cols.items()}
                              for i, r in enumerate(regimes)}
                          for s, cols in scores.items()}
-        results[name]["n1_cct"] = dict(zip(regimes, cct, strict=True))
+        if cct is not None:
+            results[name]["n1_cct"] = dict(zip(regimes, cct, strict=True))
         traces[name] = tr
         logger.info("held-out: %s, %d scenarios x %d regimes (%.1f s)", name, len(scores),
                     len(regimes), time.monotonic() - start)

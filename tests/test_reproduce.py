@@ -1,6 +1,7 @@
 """The one-command reproduction runs end to end (quick mode) and writes every promised file."""
 
 import json
+import math
 
 import pytest
 
@@ -279,3 +280,25 @@ def test_swing_sweep_modes_are_closed_loop_eigenvalues_and_anchored_on_table2s(q
             assert float((lam[k] - z).abs().min()) <= 1e-9 * max(abs(z), 1.0)
         assert not e["branch_switch"][anchor]
         assert e["zeta"][anchor] == pytest.approx(e["gain_zeta"][anchor], abs=1e-12)
+
+
+def test_seed_zero_of_the_seed_study_is_the_studys_design(quick_run):
+    """experiments.seeds re-runs the design pipeline per seed: seed 0 gives the study's own
+    designs, so their held-out ITAEs equal heldout.json's (to rounding), and the spread of one
+    seed is that seed's ranks."""
+    from experiments.heldout import HeldOutConfig
+    from experiments.seeds import seed_study
+
+    study = seed_study(StudyConfig.quick_mode(), HeldOutConfig.quick(), seeds=1)
+    held = json.loads((quick_run / "heldout.json").read_text())["results"]
+    row = study["per_seed"]["0"]
+    for cell, values in row["itae"].items():
+        scenario, regime = cell.split(" @ ")
+        for name, value in values.items():
+            ref = held[name][scenario][regime]["itae"]  # null in the JSON for a lost run
+            if ref is None:
+                assert math.isnan(value)
+            else:
+                assert value == pytest.approx(ref, rel=1e-9, abs=1e-15)
+    for name, e in study["spread"].items():
+        assert e["rank_min"] == e["rank_median"] == e["rank_max"] == row["ranks"][name]
