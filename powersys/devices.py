@@ -20,10 +20,24 @@ from torch import Tensor
 __all__ = ["DeviceGroup", "limited_rate"]
 
 
+#: ``(0, -inf, inf)`` as 0-d tensors by dtype and device (:func:`limited_rate`)
+_BOUNDS: dict[tuple[torch.dtype, torch.device], tuple[Tensor, Tensor, Tensor]] = {}
+
+
 def limited_rate(x: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
-    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards."""
-    rate = torch.where(x >= high, rate.clamp_max(0.0), rate)
-    return torch.where(x <= low, rate.clamp_min(0.0), rate)
+    """Non-windup limiter: zero the rate while ``x`` sits on a limit and is pushed outwards.
+
+    One clamp of the rate to ``[0 at the lower limit else -inf, 0 at the upper else inf]``
+    (bounds of the rate's dtype: a clamp of mixed dtypes would cast)."""
+    if torch.compiler.is_compiling():
+        zero, low_inf, high_inf = 0.0, -torch.inf, torch.inf
+    else:
+        key = (rate.dtype, rate.device)
+        if key not in _BOUNDS:
+            _BOUNDS[key] = tuple(torch.tensor(v, dtype=rate.dtype, device=rate.device)
+                                 for v in (0.0, -torch.inf, torch.inf))
+        zero, low_inf, high_inf = _BOUNDS[key]
+    return rate.clamp(torch.where(x <= low, zero, low_inf), torch.where(x >= high, zero, high_inf))
 
 
 class DeviceGroup:

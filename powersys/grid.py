@@ -263,10 +263,13 @@ class _Stator:
     src_Qq: Tensor
     # the salient admittance T^T Z^-1 T = base + sin 2δ H_s + cos 2δ H_c, per member (n, 4)
     # entries 00, 01, 10, 11, masked like ``blocks``: base = (a_s, k, -k, a_s),
-    # H_s = h (1, 0, 0, -1), H_c = h (0, -1, -1, 0)
+    # H_s = h (1, 0, 0, -1), H_c = h (0, -1, -1, 0); with sin 2δ = 2 sin δ cos δ and
+    # cos 2δ = 1 - 2 sin² δ it is adm_c + sin δ cos δ adm_sc + sin² δ adm_ss, adm_c = base +
+    # H_c, adm_sc = 2 H_s, adm_ss = -2 H_c (no trigonometric call beyond sin δ and cos δ)
     adm_base: Tensor
-    adm_Hs: Tensor
-    adm_Hc: Tensor
+    adm_c: Tensor
+    adm_sc: Tensor
+    adm_ss: Tensor
 
 
 class _StatorTerms(NamedTuple):
@@ -622,9 +625,10 @@ class GridModel:
             p = self._ref_position
             x = torch.cat((x[..., :p], delta_ref.expand(batch)[..., None], x[..., p:]), -1)
         out, off = [], 0
-        for grp in self._groups:
-            block = x[..., off:off + grp.n_states].unflatten(-1, (len(grp.state_kinds), grp.n))
-            out.append(dict(zip(grp.state_kinds, block.unbind(-2), strict=True)))
+        for grp in self._groups:  # a slice per kind (cheaper than unflatten and unbind)
+            n = grp.n
+            out.append({k: x[..., off + i * n:off + (i + 1) * n]
+                        for i, k in enumerate(grp.state_kinds)})
             off += grp.n_states
         if self.farm_group is not None:
             out.append(x[..., off:off + self.farm_group.n_states])
@@ -699,6 +703,11 @@ class GridModel:
         self._load_rows = self._row_positions(self.load_bus)
         self._farm_blocks = self._block_positions(self.farm_bus, self.farm_bus)
         self._farm_rows = self._row_positions(self.farm_bus)
+        # the machines' buses as a slice where they are consecutive (a view, not a gather)
+        gb = self.gen_bus.tolist()
+        consecutive = gb == list(range(gb[0], gb[0] + len(gb))) if gb else False
+        self._gen_rows: Tensor | slice = slice(gb[0], gb[0] + len(gb)) if consecutive else \
+            self.gen_bus
         self._stators = [self._stator(grp, members)
                          for grp, members in zip(self.machines, self.machine_members, strict=True)]
         # a group's members as an index into system order, None where they are all of them
@@ -734,6 +743,9 @@ class GridModel:
         in the series admittance ``g_s + j b_s`` (ybus.branch_admittances)."""
         k = self.tcsc_branch
         self._tcsc_r, self._tcsc_x = self.br_r[k], self.br_x[k]
+        self._tcsc_r2 = self._tcsc_r * self._tcsc_r
+        #: every TCSC branch without resistance (its series conductance 0)
+        self._tcsc_lossless = not bool((self._tcsc_r != 0).any())
         tap, half_b = self.br_tap[k], self.br_b[k] / 2
         cs, sn = torch.cos(self.br_shift[k]) / tap, torch.sin(self.br_shift[k]) / tap
         inv2, one, zero = 1.0 / (tap * tap), torch.ones_like(tap), torch.zeros_like(tap)
@@ -771,14 +783,15 @@ class GridModel:
         blocks = self._block_positions(buses, buses)
         mask = blocks[1].reshape(-1, 4)
         zero = torch.zeros_like(h)
+        base = torch.stack((a_s, k, -k, a_s), -1) * mask
+        H_s = torch.stack((h, zero, zero, -h), -1) * mask
+        H_c = torch.stack((zero, -h, -h, zero), -1) * mask
         return _Stator(
             a, b, c, bool((h != 0).any()), bool((Ra != 0).any()),
             blocks, rows,
             torch.stack((a_s, c_s), -1) * free, torch.stack((c_s, -a_s), -1) * free,
             torch.stack((b_s, a_s), -1) * free, torch.stack((a_s, -b_s), -1) * free,
-            torch.stack((a_s, k, -k, a_s), -1) * mask,
-            torch.stack((h, zero, zero, -h), -1) * mask,
-            torch.stack((zero, -h, -h, zero), -1) * mask)
+            base, base + H_c, 2.0 * H_s, -2.0 * H_c)
 
     def _row_positions(self, buses: Tensor) -> Tensor:
         """Positions (2 m,) of the buses' real and imaginary parts in the real voltage vector."""
@@ -1102,13 +1115,16 @@ class GridModel:
             cache[key] = torch.cat(list(indices))
         return cache[key]
 
-    def _tcsc_series(self, X_tcsc: Tensor | None) -> tuple[Tensor, Tensor]:
+    def _tcsc_series(self, X_tcsc: Tensor | None) -> tuple[Tensor | None, Tensor]:
         """The series admittance ``g_s + j b_s = 1 / (r + j (x - X))`` of every TCSC branch,
-        each (..., n_tcsc) (``X`` default the TCSCs' ``X_0``)."""
+        each (..., n_tcsc) (``X`` default the TCSCs' ``X_0``); ``g_s`` None where every TCSC
+        branch has ``r = 0`` (then ``b_s = 1 / (X - x)``)."""
         X = self.tcscs[0].X0 if X_tcsc is None else X_tcsc
-        x = self._tcsc_x - X
-        z2 = self._tcsc_r * self._tcsc_r + x * x
-        return self._tcsc_r / z2, -x / z2
+        neg_x = X - self._tcsc_x
+        if self._tcsc_lossless:
+            return None, neg_x.reciprocal()
+        z2 = torch.addcmul(self._tcsc_r2, neg_x, neg_x)
+        return self._tcsc_r / z2, neg_x / z2
 
     def _tcsc_status(self, status: Tensor | None) -> Tensor:
         """The TCSC branches' in-service flags (..., n_tcsc) in ``status`` (default the
@@ -1120,6 +1136,8 @@ class GridModel:
         """The four π admittances ``(g, b)`` (..., 4 n_tcsc) of every TCSC branch (its reactance
         ``x - X``), ``ff, ft, tf, tt`` each over the TCSCs, in the order of ``_tcsc_flat``."""
         g_s, b_s = self._tcsc_series(X_tcsc)
+        if g_s is None:
+            g_s = torch.zeros_like(b_s)
         st = self._tcsc_status(status)
         gs, bs, st = _cat([g_s] * 4), _cat([b_s] * 4), _cat([st] * 4)  # four entries each
         g = (gs * self._tcsc_cg + bs * self._tcsc_dg) * st
@@ -1132,8 +1150,9 @@ class GridModel:
         status in ``red``."""
         g_s, b_s = self._tcsc_series(X_tcsc)
         E, K_g, K_b = red.tcsc
-        return torch.addcmul(torch.addcmul(E, g_s[..., None], K_g), b_s[..., None],
-                             K_b).flatten(-2)
+        if g_s is not None:
+            E = torch.addcmul(E, g_s[..., None], K_g)
+        return torch.addcmul(E, b_s[..., None], K_b).flatten(-2)
 
     def _block_positions(self, rows: Tensor, cols: Tensor) -> tuple[Tensor, Tensor]:
         """Flat positions (4 m,) of the 2x2 blocks at ``(rows, cols)`` in the (2n, 2n) real
@@ -1190,24 +1209,21 @@ class GridModel:
         (:class:`_Stator`), both on the system base, with ``T = [[sin δ, -cos δ], [cos δ,
         sin δ]]`` (``v_dq = T v``)."""
         delta = s["delta"]
-        Ed, Eq = grp.emf(s, efd)
+        Ed, Eq = grp.emf(s, efd) if grp.d_axis_emf else (None, grp.emf_q(s, efd))
         sn, cs = torch.sin(delta), torch.cos(delta)
-        Eq1 = Eq[..., None]
+        sn1, cs1, Eq1 = sn[..., None], cs[..., None], Eq[..., None]
         if grp.d_axis_emf:
             Ed1 = Ed[..., None]
             p = torch.addcmul(Ed1 * st.src_Pd, Eq1, st.src_Pq)
             q = torch.addcmul(Ed1 * st.src_Qd, Eq1, st.src_Qq)
+            src = torch.addcmul(sn1 * p, cs1, q)
         else:
-            Ed = None
-            p, q = Eq1 * st.src_Pq, Eq1 * st.src_Qq
-        src = torch.addcmul(sn[..., None] * p, cs[..., None], q).flatten(-2)
+            src = Eq1 * torch.addcmul(sn1 * st.src_Pq, cs1, st.src_Qq)
         entries = None
         if st.salient:
-            two_delta = 2.0 * delta
-            entries = torch.addcmul(
-                torch.addcmul(st.adm_base, torch.sin(two_delta)[..., None], st.adm_Hs),
-                torch.cos(two_delta)[..., None], st.adm_Hc).flatten(-2)
-        return _StatorTerms(sn, cs, Ed, Eq, src, entries)
+            entries = torch.addcmul(torch.addcmul(st.adm_c, sn1 * cs1, st.adm_sc),
+                                    sn1 * sn1, st.adm_ss).flatten(-2)
+        return _StatorTerms(sn, cs, Ed, Eq, src.flatten(-2), entries)
 
     def _with_injections(self, net: _LinearNetwork, voltages: Sequence[Tensor], injections
                          ) -> tuple[Tensor, Tensor]:
@@ -1436,7 +1452,7 @@ class GridModel:
         else:
             v = self.solve_network(v_guess, net, injections, iterations=iterations)
         # the machines: stator currents, powers, rotors
-        Vg = v[..., self.gen_bus, :]
+        Vg = v[..., self._gen_rows, :]
         Vt = torch.linalg.vector_norm(Vg, dim=-1)
         one_group = len(self.machines) == 1 and self._machine_sel[0] is None
         omega = (m_states[0]["omega"].expand_as(Vt) if one_group else
@@ -1454,12 +1470,20 @@ class GridModel:
         for grp, st, sel, s, (sn, cs, Ed, Eq, _, _) in zip(
                 self.machines, self._stators, self._machine_sel, m_states, stator, strict=True):
             vr, vi = _take(Vg, sel, -2).unbind(-1)
-            vd = torch.addcmul(sn * vr, cs, vi, value=-1.0)
             vq = torch.addcmul(cs * vr, sn, vi)
-            ed, eq = (-vd if Ed is None else Ed - vd), Eq - vq
-            Id = torch.addcmul(st.a * ed, st.b, eq)  # Z^-1 (E - v_dq)
-            Iq = torch.addcmul(st.c * ed, st.a, eq)
-            Pe = torch.addcmul(vd * Id, vq, Iq)
+            if Ed is None:  # E - v_dq with E_d = 0: e_d = -v_d = cos δ v_i - sin δ v_r
+                vd, ed = None, torch.addcmul(cs * vi, sn, vr, value=-1.0)
+            else:
+                vd = torch.addcmul(sn * vr, cs, vi, value=-1.0)
+                ed = Ed - vd
+            eq = Eq - vq
+            if st.resistive:  # Z^-1 (E - v_dq)
+                Id = torch.addcmul(st.a * ed, st.b, eq)
+                Iq = torch.addcmul(st.c * ed, st.a, eq)
+            else:  # a = 0
+                Id, Iq = st.b * eq, st.c * ed
+            Pe = (torch.addcmul(vq * Iq, ed, Id, value=-1.0) if vd is None
+                  else torch.addcmul(vd * Id, vq, Iq))
             te = Pe + grp.Ra * (Id * Id + Iq * Iq) if st.resistive else Pe
             r = grp.rotor_rates(s, _take(torque, sel), te, self.omega_b, ref)
             r.update(grp.electrical_rates(s, Id, Iq, _take(efd, sel)))

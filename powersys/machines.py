@@ -46,6 +46,12 @@ class MachineGroup(DeviceGroup):
     #: stator equations then skip)
     d_axis_emf: ClassVar[bool] = True
 
+    def __init__(self, names, params, *, dtype, device=None) -> None:
+        super().__init__(names, params, dtype=dtype, device=device)
+        #: ``1 / (2 H)`` per device, and whether any device has damping ``D != 0``
+        self.inv_M = 1.0 / (2.0 * self.H)
+        self.damped = bool((self.D != 0).any())
+
     @property
     def M(self) -> Tensor:
         """``2 H`` [s] per device."""
@@ -83,6 +89,10 @@ class MachineGroup(DeviceGroup):
         states = {"delta": delta, "omega": torch.ones_like(delta), **states}
         return states, E_fd, torque
 
+    def emf_q(self, s: dict[str, Tensor], E_fd: Tensor) -> Tensor:
+        """``E_q`` of :meth:`emf` alone (for the models without a d-axis EMF)."""
+        return self.emf(s, E_fd)[1]
+
     def Xq_ref(self) -> Tensor:  # noqa: N802
         """The reactance that locates the q axis at equilibrium (``X_q``; ``X'_d`` classical)."""
         return self.Xq
@@ -101,8 +111,10 @@ class MachineGroup(DeviceGroup):
         """
         domega = s["omega"] - 1.0
         slip = domega if omega_ref is None else s["omega"] - omega_ref[..., None]
-        return {"delta": slip * omega_b,
-                "omega": (torque_m - torque_e - self.D * domega) / self.M}
+        net = torque_m - torque_e
+        if self.damped:
+            net = torch.addcmul(net, self.D, domega, value=-1.0)
+        return {"delta": slip * omega_b, "omega": net * self.inv_M}
 
 
 class ClassicalGroup(MachineGroup):
@@ -134,6 +146,9 @@ class ClassicalGroup(MachineGroup):
         """``(E_d, E_q) = (0, E')`` (``E_fd`` carries the constant ``E'``)."""
         return torch.zeros_like(E_fd), E_fd
 
+    def emf_q(self, s: dict[str, Tensor], E_fd: Tensor) -> Tensor:
+        return E_fd
+
     def electrical_rates(self, s, Id, Iq, E_fd):
         return {}
 
@@ -159,13 +174,21 @@ class OneAxisGroup(MachineGroup):
         Eq_p = vq + self.Ra * Iq + self.Xd_p * Id
         return {"Eq_p": Eq_p}, Eq_p + (self.Xd - self.Xd_p) * Id
 
+    def __init__(self, names, params, *, dtype, device=None) -> None:
+        super().__init__(names, params, dtype=dtype, device=device)
+        self._dX = self.Xd - self.Xd_p  # X_d - X'_d
+        self._inv_Td0 = 1.0 / self.Td0_p
+
     def emf(self, s, E_fd):
         return torch.zeros_like(s["Eq_p"]), s["Eq_p"]
 
+    def emf_q(self, s, E_fd):
+        return s["Eq_p"]
+
     def electrical_rates(self, s, Id, Iq, E_fd):
         """``dE'_q/dt`` with the field current ``X_ad I_fd = E'_q + (X_d - X'_d) I_d``."""
-        xad_ifd = s["Eq_p"] + (self.Xd - self.Xd_p) * Id
-        return {"Eq_p": (E_fd - xad_ifd) / self.Td0_p}
+        xad_ifd = torch.addcmul(s["Eq_p"], self._dX, Id)
+        return {"Eq_p": (E_fd - xad_ifd) * self._inv_Td0}
 
 
 #: ANDES's GENROU saturation curve points ``ExcQuadSat(E1, S10, E2, S12)``: S(1.0), S(1.2)
