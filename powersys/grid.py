@@ -362,7 +362,7 @@ class _Loads:
 
     bus: Tensor  # (n_load,) long
     c: dict[int, tuple[Tensor, Tensor]] = field(default_factory=dict)  # exponent -> (cr, ci)
-    v_low: Tensor | None = None
+    v_low2: Tensor | None = None  # V_low^2 (n_load,)
 
 
 class GridModel:
@@ -685,6 +685,7 @@ class GridModel:
         self.load_pmix = self._real([list(ld.p_mix) for ld in sys.loads]).reshape(-1, 3)
         self.load_qmix = self._real([list(ld.q_mix) for ld in sys.loads]).reshape(-1, 3)
         self.load_vlow = self._real([ld.V_low for ld in sys.loads])
+        self._load_vlow2 = self.load_vlow * self.load_vlow
         self.inf_bus = self._long([sys.bus_index(s.bus) for s in sys.infinite_buses])
         self.inf_V = self._real([[s.V * math.cos(math.radians(s.angle_deg)),
                                   s.V * math.sin(math.radians(s.angle_deg))]
@@ -1167,7 +1168,7 @@ class GridModel:
     def _loads(self, op: GridOperatingPoint, load_scale: Tensor | None) -> _Loads:
         """Coefficients of the current and power shares as injected currents,
         ``I = -c V max(|V|, V_low)^(k-2)`` (each load times ``load_scale`` where given)."""
-        out = _Loads(self.load_bus, v_low=self.load_vlow)
+        out = _Loads(self.load_bus, v_low2=self._load_vlow2)
         for k, col in self._load_exponents:
             p, q = op.load_P * self.load_pmix[:, col], op.load_Q * self.load_qmix[:, col]
             scale = op.load_V0 ** (-k)
@@ -1186,20 +1187,26 @@ class GridModel:
         (k - 1) I``, so ``I - J v = (2 - k) I`` above the switch and 0 below it (where the
         share is a constant impedance), and ``J = C + W v^T`` with ``W = -(I - J v)/m``."""
         vr, vi = v[..., 0], v[..., 1]
-        m = vr * vr + vi * vi
-        low2 = loads.v_low * loads.v_low
+        m = torch.addcmul(vr * vr, vi, vi)
+        low2 = loads.v_low2
         mm = torch.maximum(m, low2)
         A = B = R_r = R_i = None
-        for k, (cr, ci) in loads.c.items():
-            s = mm ** ((k - 2) / 2.0)
+        for k, (cr, ci) in loads.c.items():  # m^((k-2)/2) for the exponents 1 and 0
+            s = mm.rsqrt() if k == 1 else mm.reciprocal() if k == 0 else mm ** ((k - 2) / 2.0)
             Cr, Ci = cr * s, ci * s
             A, B = (Cr, Ci) if A is None else (A + Cr, B + Ci)
             f = 2.0 - k
-            R_r, R_i = (f * Cr, f * Ci) if R_r is None else (R_r + f * Cr, R_i + f * Ci)
+            if R_r is None:
+                R_r, R_i = (Cr, Ci) if f == 1.0 else (f * Cr, f * Ci)
+            else:
+                R_r, R_i = torch.add(R_r, Cr, alpha=f), torch.add(R_i, Ci, alpha=f)
         above = (m > low2).to(v.dtype)
-        rr, ri = (R_r * vr - R_i * vi) * above, (R_i * vr + R_r * vi) * above  # I - J v
-        wr, wi = -rr / m, -ri / m
-        J = torch.stack((A + wr * vr, wr * vi - B, B + wi * vr, A + wi * vi), -1)
+        rr = torch.addcmul(R_r * vr, R_i, vi, value=-1.0) * above  # I - J v
+        ri = torch.addcmul(R_i * vr, R_r, vi) * above
+        qr, qi = rr / m, ri / m  # W = -(qr, qi)
+        J = torch.stack((torch.addcmul(A, qr, vr, value=-1.0), torch.addcmul(B, qr, vi).neg(),
+                         torch.addcmul(B, qi, vr, value=-1.0), torch.addcmul(A, qi, vi, value=-1.0)),
+                        -1)
         return J, torch.stack((rr, ri), -1)
 
     def _stator_terms(self, st: _Stator, grp, s: Mapping[str, Tensor], efd: Tensor
