@@ -37,10 +37,11 @@ def _linearised(cr: Tensor, ci: Tensor, vr: Tensor, vi: Tensor, w: Tensor, m: Te
     """A farm's injection ``I = c V`` with ``c = c_r + j c_i`` a function of ``m = |V|^2`` of
     derivative ``dc/dV = -w c V^T`` linearised at ``V``: the entries (..., 4) of ``J = C - w
     (C V) V^T`` (``00, 01, 10, 11``) and ``I - J V = w m I`` (..., 2)."""
-    ir, ii = cr * vr - ci * vi, ci * vr + cr * vi
+    ir, ii = torch.addcmul(cr * vr, ci, vi, value=-1.0), torch.addcmul(ci * vr, cr, vi)
     wr, wi = w * ir, w * ii
-    J = torch.stack(torch.broadcast_tensors(cr - wr * vr, -ci - wr * vi, ci - wi * vr,
-                                            cr - wi * vi), -1)
+    J = torch.stack(torch.broadcast_tensors(
+        torch.addcmul(cr, wr, vr, value=-1.0), torch.addcmul(ci, wr, vi).neg(),
+        torch.addcmul(ci, wi, vr, value=-1.0), torch.addcmul(cr, wi, vi, value=-1.0)), -1)
     wm = w * m
     return J, torch.stack(torch.broadcast_tensors(wm * ir, wm * ii), -1)
 
@@ -76,13 +77,12 @@ class _Type3:
     def injection(self, v: Tensor, pre) -> tuple[Tensor, Tensor]:
         ip, iq = pre
         vr, vi = v[..., 0], v[..., 1]
-        m = vr * vr + vi * vi
-        floor = self.farm.V_current_min
-        sigma = m.clamp_min(floor * floor).rsqrt()
-        cr, ci = ip * (self.farm.S_rated * sigma), -iq * (self.farm.S_rated * sigma)
+        m = torch.addcmul(vr * vr, vi, vi)
+        floor2 = self.farm.V_current_min ** 2
+        sigma = m.clamp_min(floor2).rsqrt()
+        cr, ci = ip * (sigma * self.farm.S_rated), iq * (sigma * -self.farm.S_rated)
         # d(sigma)/dV = -sigma^3 V^T above the floor (sigma = 1/|V|)
-        return _linearised(cr, ci, vr, vi, torch.where(m > floor * floor, sigma * sigma,
-                                                       torch.zeros_like(m)), m)
+        return _linearised(cr, ci, vr, vi, torch.where(m > floor2, sigma * sigma, 0.0), m)
 
     def rates(self, s, pre, v, V_set, terms):
         V = torch.linalg.vector_norm(v, dim=-1)

@@ -704,6 +704,12 @@ class GridModel:
         self._load_rows = self._row_positions(self.load_bus)
         self._farm_blocks = self._block_positions(self.farm_bus, self.farm_bus)
         self._farm_rows = self._row_positions(self.farm_bus)
+        #: per injection's block positions (by id): the negated block mask and the row mask,
+        #: each None where it is all ones (no injection at an infinite bus: nothing to mask)
+        self._injection_masks = {
+            id(pos): (None if bool(mask.all()) else -mask,
+                      None if bool(mask.all()) else mask[::2])
+            for pos, mask in (self._load_blocks, self._farm_blocks)}
         # the machines' buses as a slice where they are consecutive (a view, not a gather)
         gb = self.gen_bus.tolist()
         consecutive = gb == list(range(gb[0], gb[0] + len(gb))) if gb else False
@@ -1246,12 +1252,14 @@ class GridModel:
             return net.A, net.r
         part = net.red.part
         blocks, entries, rows, rhs = [], [], [], []
-        for vb, (_, (pos, mask), row, fn) in zip(voltages, injections, strict=True):
+        for vb, (_, (pos, _), row, fn) in zip(voltages, injections, strict=True):
             J_i, r_i = fn(vb)
+            neg_mask, row_mask = self._injection_masks[id(pos)]
             blocks.append(part.matrix[id(pos)])
-            entries.append(-J_i.flatten(-2) * mask)
+            J_i, r_i = J_i.flatten(-2), r_i.flatten(-2)
+            entries.append(J_i.neg() if neg_mask is None else J_i * neg_mask)
             rows.append(part.rows[id(row)])
-            rhs.append(r_i.flatten(-2) * mask[::2])
+            rhs.append(r_i if row_mask is None else r_i * row_mask)
         batch = _broadcast(net.A.shape[:-1], net.r.shape[:-1],
                            *(t.shape[:-1] for t in entries + rhs))
         A = net.A.expand(*batch, net.A.shape[-1]).index_add(
