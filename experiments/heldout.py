@@ -55,6 +55,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from torch import Tensor  # noqa: E402
 
 from powersys import GridModel, StudyCase, simulate_system  # noqa: E402
 from powersys.cases import study_smib  # noqa: E402
@@ -67,9 +68,8 @@ from powersys.transient import (  # noqa: E402
     VoltageReferenceStep,
 )
 
-from . import tcsc_signals  # noqa: E402
 from .config import StudyConfig  # noqa: E402
-from .n1_cct import N1Setting, n1_cct  # noqa: E402
+from .n1_cct import ANGLE_LIMIT, SPEED_LIMIT, N1Setting, n1_cct  # noqa: E402
 from .report import load_controllers, write_json  # noqa: E402
 from .turbulence import CONTROLLERS  # noqa: E402
 
@@ -86,9 +86,6 @@ SCENARIOS = {
 #: types) or out-of-sample for every design (the gust)
 TABLE4 = {"pm_step": "in-sample (ANFIS rows)", "fault": "in-sample (ANFIS rows)",
           "wind_gust": "out-of-sample"}
-#: the loss-of-synchronism rule of the study's simulator
-SPEED_LIMIT = 0.1
-ANGLE_LIMIT = math.pi
 
 
 @dataclass(frozen=True)
@@ -140,6 +137,20 @@ def _loops(pss, tcsc, tcsc_signal: Signal) -> list[Loop]:
             if ctrl is not None]
 
 
+def speed_indices(res, t0: float) -> tuple[dict[str, Tensor], Tensor, Tensor]:
+    """The indices of a study-SMIB run on the general model (``simulate_system``'s result,
+    batch (...)) measured on the speed deviation from ``t0``: ``({"itae", "max_abs_domega",
+    "domega_settling_s"}, lost, Δδ)``; ``lost`` where the run lost synchronism (flagged by the
+    simulator, or ``|Δδ| > π``), Δδ the rotor angle from its start (..., n_t)."""
+    dw = res["G1.omega"] - 1.0
+    dd = res["G1.delta"] - res["G1.delta"][..., :1]
+    lost = res.diverged | (dd.abs() > ANGLE_LIMIT).any(-1)
+    kw = dict(t0=t0, check_finite=False)
+    return {"itae": itae(res.t, dw, **kw), "max_abs_domega": max_abs(res.t, dw, **kw),
+            "domega_settling_s": settling_time(res.t, dw, band=0.02, reference="peak", y0=0.0,
+                                               y_end=0.0, **kw)}, lost, dd
+
+
 def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
                    tcsc_signal: Signal | None = None) -> tuple[dict, dict]:
     """Every scenario at every regime for one controller (the TCSC controller fed
@@ -157,25 +168,14 @@ def run_controller(pss, tcsc, cfg: HeldOutConfig, case: StudyCase,
     for name, evs in events(cfg, case).items():
         with torch.no_grad():
             res = simulate_system(op, evs, t_end=cfg.t_end, dt=cfg.dt, speed_limit=SPEED_LIMIT)
-        t = res.t
-        dw = res["G1.omega"] - 1.0
-        dd = res["G1.delta"] - res["G1.delta"][..., :1]
-        lost = res.diverged | (dd.abs() > ANGLE_LIMIT).any(-1)
-        kw = dict(t0=cfg.t0, check_finite=False)
-        swing, _ = first_swing(t, dd, y0=0.0, **kw)
+        cols, lost, dd = speed_indices(res, cfg.t0)
+        swing, _ = first_swing(res.t, dd, y0=0.0, t0=cfg.t0, check_finite=False)
         efd = res["G1.exc.Efd"]
-        cols = {
-            "itae": itae(t, dw, **kw),
-            "max_abs_domega": max_abs(t, dw, **kw),
-            "domega_settling_s": settling_time(t, dw, band=0.02, reference="peak", y0=0.0,
-                                               y_end=0.0, **kw),
-            "first_swing_ddelta_deg": torch.rad2deg(swing),
-            "efd_min": efd.amin(-1),
-            "efd_max": efd.amax(-1),
-        }
+        cols |= {"first_swing_ddelta_deg": torch.rad2deg(swing), "efd_min": efd.amin(-1),
+                 "efd_max": efd.amax(-1)}
         scores[name] = {k: v.masked_fill(lost, math.nan).numpy() for k, v in cols.items()}
         scores[name]["lost"] = lost.numpy()
-        traces[name] = {"t": t.numpy(), "domega": dw.numpy()}
+        traces[name] = {"t": res.t.numpy(), "domega": (res["G1.omega"] - 1.0).numpy()}
     if not cfg.n1_cct:
         return scores, traces
     scores["n1_cct"] = n1_cct(op, N1Setting(
@@ -286,7 +286,7 @@ def _seconds(value) -> str:
 
 
 def heldout_markdown(study: dict) -> str:
-    """The tables of :func:`heldout_study`'s result."""
+    """The tables of :func:`assemble`'s result."""
     results, ranking = study["results"], study["ranking"]
     names = list(results)
     regimes = list(next(iter(results.values()))[next(iter(SCENARIOS))])
@@ -390,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
     loaded = load_controllers(args.out / "controllers.json")
     controllers = {name: (loaded[name]["pss"], loaded[name]["tcsc"]) for name in CONTROLLERS
                    if name in loaded}
+    from . import tcsc_signals  # it scores its rows with this module's runs
+
     cfg = HeldOutConfig.quick() if args.quick else HeldOutConfig()
     study_cfg = StudyConfig.quick_mode() if args.quick else StudyConfig()
     signal_rows, results, traces = tcsc_signals.signals_and_heldout(study_cfg, cfg, controllers)

@@ -28,7 +28,7 @@ import torch
 from powersys import linearize
 
 from .config import MAIN_FARM, StudyConfig, farm_case
-from .design import OSCILLATORY_HZ, design_all, study_operating_points
+from .design import _zeta_min, design_all, study_operating_points
 from .heldout import SCENARIOS, HeldOutConfig, heldout_runs, mean_ranks
 from .report import write_json
 from .turbulence import CONTROLLERS
@@ -44,22 +44,17 @@ def seed_designs(cfg: StudyConfig, seed: int) -> dict:
     return {n: design.controllers[n] for n in CONTROLLERS if n in design.controllers}
 
 
-def zeta_min(cfg: StudyConfig, controllers: dict) -> dict[str, list[float]]:
-    """ζ_min over the oscillatory modes at the study's three regimes, per controller."""
-    from powersys.linear import close_loop
-    from powersys.modal import min_damping
-
-    ops = study_operating_points(cfg, farm_case(MAIN_FARM))
-    plant = linearize(None, ops.regimes)
-    with torch.no_grad():
-        return {n: min_damping(torch.linalg.eigvals(close_loop(plant, p, t).A),
-                               OSCILLATORY_HZ).tolist() for n, (p, t) in controllers.items()}
+def zeta_min(plant, controllers: dict) -> dict[str, list[float]]:
+    """ζ_min over the oscillatory modes at the operating points of ``plant`` (the study's three
+    regimes, open loop), per controller."""
+    return {n: _zeta_min(plant, p, t).tolist() for n, (p, t) in controllers.items()}
 
 
 def seed_study(cfg: StudyConfig, held: HeldOutConfig, seeds: int) -> dict:
     """Every seed's designs on the held-out family, and the spread over the seeds."""
     held = replace(held, n1_cct=False)
     regimes = [f"{v:g} m/s" for v in held.wind_speeds]
+    plant = linearize(None, study_operating_points(cfg, farm_case(MAIN_FARM)).regimes)
     per_seed: dict = {}
     for seed in range(seeds):
         start = time.monotonic()
@@ -68,7 +63,7 @@ def seed_study(cfg: StudyConfig, held: HeldOutConfig, seeds: int) -> dict:
         cells = {f"{s} @ {r}": {n: results[n][s][r]["itae"] for n in ctrls}
                  for s in SCENARIOS for r in regimes}
         per_seed[str(seed)] = {"ranks": mean_ranks(list(cells.values())), "itae": cells,
-                               "zeta_min": zeta_min(cfg, ctrls),
+                               "zeta_min": zeta_min(plant, ctrls),
                                "lost": sum(results[n][s][r]["lost"] for n in ctrls
                                            for s in SCENARIOS for r in regimes)}
         logger.info("seeds: seed %d designed and scored (%.0f s)", seed, time.monotonic() - start)

@@ -40,7 +40,6 @@ from torch import Tensor
 from powersys import GridModel, StudyCase, linearize_system, simulate_system
 from powersys.cases import study_smib
 from powersys.costs import softmin_damping
-from powersys.metrics import itae, max_abs, settling_time
 from powersys.modal import min_damping
 from powersys.objectives import leadlag_from_vector
 from powersys.signals import LinePower, Loop, Signal, Speed
@@ -49,6 +48,7 @@ from powersys.tuning import TuningResult, ga_then_refine
 
 from .config import StudyConfig
 from .design import LL_BOUNDS, LL_FIXED, OSCILLATORY_HZ
+from .heldout import SPEED_LIMIT, heldout_runs, speed_indices
 
 logger = logging.getLogger(__name__)
 
@@ -94,9 +94,9 @@ def leadlag(x: Tensor, cfg: StudyConfig):
     return leadlag_from_vector(x, NAMES, fixed={"Tw": LL_FIXED["Tw"]}, limits=cfg.tcsc_limits)
 
 
-def tune(name: str, cfg: StudyConfig, case: StudyCase | None = None) -> tuple[object, TuningResult]:
-    """GA + L-BFGS of row ``name`` (:data:`SIGNALS`): ``(controller, tuning)``."""
-    system, flow = study_flows(cfg, case)
+def tune(name: str, cfg: StudyConfig, system, flow) -> tuple[object, TuningResult]:
+    """GA + L-BFGS of row ``name`` (:data:`SIGNALS`) at the power flows ``flow`` of ``system``
+    (:func:`study_flows`): ``(controller, tuning)``."""
     signal = SIGNALS[name]
 
     def fun(X: Tensor) -> Tensor:
@@ -136,14 +136,9 @@ def table4_runs(system, flow, loops: Sequence[Loop], cfg: StudyConfig,
     out: dict = {r: {} for r in regimes}
     for d, evs in events.items():
         with torch.no_grad():
-            res = simulate_system(op, evs, t_end=cfg.t_end, dt=cfg.dt, speed_limit=0.1)
-        t, dw = res.t, res["G1.omega"] - 1.0
-        dd = res["G1.delta"] - res["G1.delta"][..., :1]
-        lost = (res.diverged | (dd.abs() > math.pi).any(-1)).reshape(-1)
-        kw = dict(t0=t0, check_finite=False)
-        cols = {"itae": itae(t, dw, **kw), "max_abs_domega": max_abs(t, dw, **kw),
-                "domega_settling_s": settling_time(t, dw, band=0.02, reference="peak", y0=0.0,
-                                                   y_end=0.0, **kw)}
+            res = simulate_system(op, evs, t_end=cfg.t_end, dt=cfg.dt, speed_limit=SPEED_LIMIT)
+        cols, lost, _ = speed_indices(res, t0)
+        lost = lost.reshape(-1)
         for i, r in enumerate(regimes):
             out[r][d] = {k: math.nan if lost[i] else float(v.reshape(-1)[i])
                          for k, v in cols.items()} | {"lost": bool(lost[i])}
@@ -167,7 +162,7 @@ def signals_study(cfg: StudyConfig, reference: dict, case: StudyCase | None = No
         study[name] = {"signal": "Speed(G1), no delay", "zeta_min": zeta_min(system, flow, loops),
                        "table4": table4_runs(system, flow, loops, cfg, case)}
     for name, signal in SIGNALS.items():
-        ctrl, result = tune(name, cfg, case)
+        ctrl, result = tune(name, cfg, system, flow)
         loops = [tcsc_loop(ctrl, signal)]
         p = result.as_dict("refined")
         study[name] = {"signal": f"{type(signal).__name__}"
@@ -190,8 +185,6 @@ def signals_and_heldout(cfg: StudyConfig, held_cfg, controllers: dict,
     :func:`signals_study` and :func:`experiments.heldout.heldout_runs` of ``controllers`` and
     the two new rows (theirs fed their own signals).
     """
-    from .heldout import heldout_runs
-
     if threads is not None:
         torch.set_num_threads(threads)
     study, rows = signals_study(cfg, {"GA-LL": controllers["GA-LL"]})
