@@ -87,35 +87,33 @@ class LoadStep:
 
 
 @dataclass(frozen=True)
-class TorqueStep:
-    """Mechanical torque of ``generator`` changed by ``delta`` [pu, machine base] at ``t``."""
+class _GeneratorStep:
+    """A step of ``delta`` at ``t`` [s] in one of ``generator``'s inputs (validated, the
+    messages naming the event's class)."""
 
     generator: str
     t: float
     delta: float
 
     def __post_init__(self) -> None:
-        _name(self.generator, "TorqueStep.generator")
-        real_in_range(self.t, "TorqueStep.t", 0.0)
-        real_in_range(self.delta, "TorqueStep.delta")
+        kind = type(self).__name__
+        _name(self.generator, f"{kind}.generator")
+        real_in_range(self.t, f"{kind}.t", 0.0)
+        real_in_range(self.delta, f"{kind}.delta")
 
 
 @dataclass(frozen=True)
-class VoltageReferenceStep:
+class TorqueStep(_GeneratorStep):
+    """Mechanical torque of ``generator`` changed by ``delta`` [pu, machine base] at ``t``."""
+
+
+@dataclass(frozen=True)
+class VoltageReferenceStep(_GeneratorStep):
     """The voltage reference of ``generator``'s exciter changed by ``delta`` [pu] at ``t`` [s].
 
     It enters where a PSS's output does: added to the exciter's voltage error ``V_ref - V_t``
     (:meth:`GridModel.rates`' ``u_exc``), so the generator must have an exciter.
     """
-
-    generator: str
-    t: float
-    delta: float
-
-    def __post_init__(self) -> None:
-        _name(self.generator, "VoltageReferenceStep.generator")
-        real_in_range(self.t, "VoltageReferenceStep.t", 0.0)
-        real_in_range(self.delta, "VoltageReferenceStep.delta")
 
 
 @dataclass(frozen=True, eq=False)
